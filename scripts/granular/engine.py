@@ -1,0 +1,826 @@
+"""Event-driven MD of smooth inelastic hard spheres on a vibrating plate (Numba kernel).
+
+The whole algorithm, top to bottom, in one file.
+
+State (N particles, each with its own clock)
+    pos[i, :], vel[i, :]   position and velocity of particle i, valid at its clock tp[i]
+    tp[i]                  the particle's clock: the time its pos/vel refer to
+    tlast[i]               time of its last collision (for the TC collapse guard)
+    ncoll[i]               number of collisions it took part in (validates predicted pair events)
+    cell_of[i], cell_head[c], cell_next[i], cell_prev[i]
+                           cell list: doubly linked list of the particles in each cell
+    plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i]
+
+Event calendar (one event per slot; slots 0..N-1 are the particles, slot N is the sampler)
+    ev_t[s], ev_type[s], ev_partner[s], ev_pcount[s]
+                           time, kind, partner (particle, wall or cell face) and the partner's
+                           ncoll when the pair event was predicted
+    tree[1..2M-1]          a tournament tree over the M >= N+1 slots: tree[1] is the next event
+
+Free flight is a parabola under gravity g along -z; the relative motion of a pair is linear,
+so pair collision times are roots of a quadratic; side-wall and cell-face times are linear
+(quadratic in z). The triangle plate gives one quadratic per linear segment. The sine plate's
+earliest contact, h(t) = z(t) - r_p - a sin(wt) = 0, is found by safe steps: with |h''| <= M =
+g + a w^2, h(t+s) >= h + h' s - M s^2/2 > 0 for s below that quadratic's root, so no step can
+pass the first root; near a simple root the steps become Newton steps from below.
+
+An invalid pair event (the partner collided since) is recomputed when it reaches the top;
+after particle i changes course, every neighbour k with an earlier collision with i than its
+own scheduled event is rescheduled (Rapaport's scheme), so no event is ever missed.
+
+Collision rules (m = 1):
+    pair   v1' = v1 - (1+e)/2 [(v1-v2).n] n,  v2' = v2 + (1+e)/2 [(v1-v2).n] n
+    wall   v_normal' = -e_w v_normal, tangential unchanged
+    plate  v_z' = 2 V_b(t) - v_z (elastic in the plate frame)
+Guards (each counted): TC model (e = 1 if either particle collided within t_c, McNamara &
+Luding 1998), and a minimum separation speed v_stick after a plate collision.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+# ---- event kinds --------------------------------------------------------------------------
+EV_NONE = 0
+EV_PAIR = 1
+EV_WALL = 2
+EV_PLATE = 3
+EV_CELL = 4
+EV_SAMPLE = 5
+
+# ---- drive codes ----------------------------------------------------------------------------
+DRIVE_STATIC = 0
+DRIVE_SINE = 1
+DRIVE_TRIANGLE = 2
+DRIVE_CODES = {"static": DRIVE_STATIC, "sine": DRIVE_SINE, "triangle": DRIVE_TRIANGLE}
+
+# ---- float parameters P[...] ----------------------------------------------------------------
+P_L = 0          # box side
+P_R = 1          # particle radius
+P_G = 2          # gravity
+P_EP = 3         # particle restitution
+P_EW = 4         # wall restitution
+P_A = 5          # plate amplitude
+P_OMEGA = 6      # plate angular frequency
+P_WX = 7         # cell width in x and y
+P_WZ = 8         # cell height
+P_ZBASE = 9      # bottom of the lowest cell layer
+P_TC = 10        # TC guard duration
+P_VSTICK = 11    # minimum separation speed after a plate collision
+P_DT = 12        # sampling interval
+P_ZMIN = 13      # profile range
+P_DZ = 14        # profile bin width
+P_HZLO = 15      # histogram layer
+P_HZHI = 16
+P_HVMAX = 17     # histogram velocity range
+P_T0S = 18       # time of sample number 0 (moves with rebasing)
+NP = 19
+
+# ---- integer parameters I[...] --------------------------------------------------------------
+I_N = 0
+I_NCX = 1        # cells in x and y
+I_NCZ = 2        # cell layers in z (the top one is open to z = +inf)
+I_PERIODIC = 3
+I_DRIVE = 4
+I_M = 5          # leaves of the tournament tree
+I_NZB = 6        # profile bins
+I_NHB = 7        # histogram bins
+I_PROF = 8       # diagnostics on/off
+I_HIST = 9
+I_BUDGET = 10
+I_KS = 11        # index of the next sample (global, since sampling started)
+NI = 12
+
+# ---- counters C[...] ------------------------------------------------------------------------
+C_EVENTS = 0
+C_PP = 1
+C_WALL = 2
+C_PLATE = 3
+C_CELL = 4
+C_GUARD_TC = 5
+C_GUARD_STICK = 6
+C_INVALID = 7
+C_PLATE_ITER = 8     # total safe-step iterations in sine-plate predictions
+C_PLATE_FIX = 9      # particle found below the plate by more than round-off (should stay 0)
+C_SAMPLES = 10
+NC = 11
+
+# ---- per-sample series columns S[k, ...] (events between sample k-1 and k) -------------------
+S_TX = 0
+S_TY = 1
+S_TZ = 2
+S_EIN = 3
+S_EPP = 4
+S_EW = 5
+S_EZ = 6
+S_ETOT = 7
+S_NPP = 8
+NS = 9
+
+# ---- profile accumulator columns ------------------------------------------------------------
+PR_N = 0
+PR_VX2 = 1
+PR_VY2 = 2
+PR_VZ2 = 3
+PR_ND = 4
+PR_VX2D = 5
+PR_VY2D = 6
+PR_VZ2D = 7
+NPR = 8
+
+INF = np.inf
+H_TOL = 1e-15        # [m] a sine-plate gap below this, while approaching, is a contact
+MAX_PLATE_ITER = 100000
+
+
+# =============================================================================================
+# plate kinematics
+# =============================================================================================
+@njit(cache=True)
+def plate_z(t, P, I):
+    d = I[I_DRIVE]
+    if d == DRIVE_SINE:
+        return P[P_A] * math.sin(P[P_OMEGA] * t)
+    if d == DRIVE_TRIANGLE:
+        p = t * P[P_OMEGA] / (2.0 * math.pi)
+        p = p - math.floor(p)
+        if p < 0.25:
+            return 4.0 * P[P_A] * p
+        if p < 0.75:
+            return P[P_A] * (2.0 - 4.0 * p)
+        return P[P_A] * (4.0 * p - 4.0)
+    return 0.0
+
+
+@njit(cache=True)
+def plate_v(t, P, I):
+    d = I[I_DRIVE]
+    if d == DRIVE_SINE:
+        return P[P_A] * P[P_OMEGA] * math.cos(P[P_OMEGA] * t)
+    if d == DRIVE_TRIANGLE:
+        p = t * P[P_OMEGA] / (2.0 * math.pi)
+        p = p - math.floor(p)
+        s = 4.0 * P[P_A] * P[P_OMEGA] / (2.0 * math.pi)
+        if 0.25 <= p < 0.75:
+            return -s
+        return s
+    return 0.0
+
+
+# =============================================================================================
+# free flight
+# =============================================================================================
+@njit(cache=True)
+def advance(i, t, pos, vel, tp, P):
+    """Move particle i along its parabola to time t (updates its clock)."""
+    dt = t - tp[i]
+    if dt != 0.0:
+        g = P[P_G]
+        pos[i, 0] += vel[i, 0] * dt
+        pos[i, 1] += vel[i, 1] * dt
+        pos[i, 2] += (vel[i, 2] - 0.5 * g * dt) * dt
+        vel[i, 2] -= g * dt
+        tp[i] = t
+
+
+@njit(cache=True)
+def fall_time(h, v, g):
+    """Larger root s >= 0 of h + v s - g s^2/2 = 0 (the downward crossing), inf if none."""
+    if g == 0.0:
+        if v < 0.0:
+            return max(h / -v, 0.0)
+        return INF
+    disc = v * v + 2.0 * g * h
+    if disc < 0.0:
+        return INF
+    s = (v + math.sqrt(disc)) / g
+    return max(s, 0.0)
+
+
+@njit(cache=True)
+def rise_time(h, v, g):
+    """Smaller root s >= 0 of h = v s - g s^2/2 with h >= 0 the height still to climb (upward
+    crossing), inf if the apex stays below."""
+    if v <= 0.0:
+        return INF
+    if g == 0.0:
+        return max(h / v, 0.0)
+    disc = v * v - 2.0 * g * h
+    if disc < 0.0:
+        return INF
+    # s = (v - sqrt(disc))/g, written without cancellation
+    return max(2.0 * h / (v + math.sqrt(disc)), 0.0)
+
+
+# =============================================================================================
+# event prediction
+# =============================================================================================
+@njit(cache=True)
+def pair_time(i, j, t, shx, shy, shz, pos, vel, tp, P):
+    """Collision time of i and j (with j's image shifted by sh), or inf. Both are evaluated at
+    time t without moving them; relative motion is linear since gravity cancels."""
+    g = P[P_G]
+    di = t - tp[i]
+    dj = t - tp[j]
+    dx = (pos[i, 0] + vel[i, 0] * di) - (pos[j, 0] + vel[j, 0] * dj) + shx
+    dy = (pos[i, 1] + vel[i, 1] * di) - (pos[j, 1] + vel[j, 1] * dj) + shy
+    dz = ((pos[i, 2] + (vel[i, 2] - 0.5 * g * di) * di)
+          - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz)
+    ux = vel[i, 0] - vel[j, 0]
+    uy = vel[i, 1] - vel[j, 1]
+    uz = (vel[i, 2] - g * di) - (vel[j, 2] - g * dj)
+    b = dx * ux + dy * uy + dz * uz
+    if b >= 0.0:
+        return INF                           # moving apart (or tangent): no collision
+    sig = 2.0 * P[P_R]
+    c = dx * dx + dy * dy + dz * dz - sig * sig
+    if c <= 0.0:
+        return t                             # touching/overlapping by round-off and approaching
+    u2 = ux * ux + uy * uy + uz * uz
+    disc = b * b - u2 * c
+    if disc < 0.0:
+        return INF
+    return t + c / (-b + math.sqrt(disc))    # smaller root, no cancellation
+
+
+@njit(cache=True)
+def plate_time_sine(z, vz, t, P):
+    """Earliest t' >= t with z(t') = r_p + a sin(w t') while approaching, by safe steps."""
+    g = P[P_G]
+    a = P[P_A]
+    w = P[P_OMEGA]
+    r = P[P_R]
+    M = g + a * w * w
+    t0 = t
+    it = 0
+    while it < MAX_PLATE_ITER:
+        it += 1
+        s = t - t0
+        zt = z + (vz - 0.5 * g * s) * s
+        vzt = vz - g * s
+        if zt - r > a:
+            # above the plate's reach: jump to the (next) descending entry into it
+            s_in = fall_time(zt - r - a, vzt, g)
+            t = t + s_in
+            s = t - t0
+            zt = z + (vz - 0.5 * g * s) * s
+            vzt = vz - g * s
+        h = zt - r - a * math.sin(w * t)
+        hp = vzt - a * w * math.cos(w * t)
+        if h < H_TOL and hp < 0.0:
+            return t, it
+        hh = h if h > 0.0 else 0.0
+        step = (hp + math.sqrt(hp * hp + 2.0 * M * hh)) / M
+        if step <= 0.0:
+            if hp < 0.0:          # below the plate while approaching: contact now
+                return t, it
+            step = 1e-9 / w        # h = 0, h' = 0 exactly: move on a hair (counted by caller)
+        t = t + step
+    return t, it
+
+
+@njit(cache=True)
+def plate_time_lin(z, vz, t, P, I):
+    """Earliest contact with a plate that moves piecewise linearly (triangle, or static)."""
+    g = P[P_G]
+    r = P[P_R]
+    if I[I_DRIVE] == DRIVE_STATIC:
+        return t + fall_time(z - r, vz, g)
+    a = P[P_A]
+    per = 2.0 * math.pi / P[P_OMEGA]
+    t0 = t
+    s = 0.0
+    if z - r > a:                      # skip the flight above the plate's reach
+        s = fall_time(z - r - a, vz, g)
+        t = t0 + s
+    for _ in range(1000000):
+        zt = z + (vz - 0.5 * g * s) * s
+        vzt = vz - g * s
+        if zt - r > a and vzt > 0.0:   # left the plate's reach upwards: wait for the way down
+            s = s + fall_time(zt - r - a, vzt, g)
+            t = t0 + s
+            continue
+        # current linear segment of the plate: [t, t_end)
+        p = t / per
+        k = math.floor(p)
+        ph = p - k
+        if ph < 0.25:
+            t_end = (k + 0.25) * per
+        elif ph < 0.75:
+            t_end = (k + 0.75) * per
+        else:
+            t_end = (k + 1.25) * per
+        zb = plate_z(t, P, I)
+        vb = plate_v(t, P, I)
+        h0 = zt - r - zb
+        u = vzt - vb
+        # h(s') = h0 + u s' - g s'^2/2: the downward root (larger one)
+        if h0 <= 0.0 and u < 0.0:
+            return t
+        sc = fall_time(h0, u, g)
+        if sc == INF and h0 < 0.0:     # below the plate beyond round-off: contact now
+            return t
+        if t + sc <= t_end:
+            return t + sc
+        s = t_end - t0
+        t = t_end
+    return INF
+
+
+@njit(cache=True)
+def cell_index(cx, cy, cz, I):
+    return (cz * I[I_NCX] + cy) * I[I_NCX] + cx
+
+
+@njit(cache=True)
+def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+            cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+    """Schedule particle i's next event; reschedule neighbours that now meet i first."""
+    g = P[P_G]
+    L = P[P_L]
+    r = P[P_R]
+    ncx = I[I_NCX]
+    ncz = I[I_NCZ]
+    periodic = I[I_PERIODIC] == 1
+    di = t - tp[i]
+    x = pos[i, 0] + vel[i, 0] * di
+    y = pos[i, 1] + vel[i, 1] * di
+    z = pos[i, 2] + (vel[i, 2] - 0.5 * g * di) * di
+    vx = vel[i, 0]
+    vy = vel[i, 1]
+    vz = vel[i, 2] - g * di
+    c = cell_of[i]
+    cx = c % ncx
+    cy = (c // ncx) % ncx
+    cz = c // (ncx * ncx)
+
+    best = INF
+    btype = EV_NONE
+    bpart = -1
+    bcount = 0
+
+    # -- cell faces (x: 0/1, y: 2/3, z: 4/5 for lower/upper) --
+    wx = P[P_WX]
+    wz = P[P_WZ]
+    if vx > 0.0 and (periodic or cx < ncx - 1):
+        tt = t + max(((cx + 1) * wx - x) / vx, 0.0)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 1
+    elif vx < 0.0 and (periodic or cx > 0):
+        tt = t + max((cx * wx - x) / vx, 0.0)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 0
+    if vy > 0.0 and (periodic or cy < ncx - 1):
+        tt = t + max(((cy + 1) * wx - y) / vy, 0.0)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 3
+    elif vy < 0.0 and (periodic or cy > 0):
+        tt = t + max((cy * wx - y) / vy, 0.0)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 2
+    zlo = P[P_ZBASE] + cz * wz
+    if periodic or cz < ncz - 1:
+        tt = t + rise_time(max(zlo + wz - z, 0.0), vz, g)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 5
+    if periodic:
+        if vz < 0.0:
+            tt = t + max((zlo - z) / vz, 0.0)
+            if tt < best:
+                best, btype, bpart = tt, EV_CELL, 4
+    elif cz > 0:
+        tt = t + fall_time(z - zlo, vz, g)
+        if tt < best:
+            best, btype, bpart = tt, EV_CELL, 4
+
+    if not periodic:
+        # -- side walls at x, y = r_p and L - r_p --
+        if vx < 0.0:
+            tt = t + max((r - x) / vx, 0.0)
+            if tt < best:
+                best, btype, bpart = tt, EV_WALL, 0
+        elif vx > 0.0:
+            tt = t + max((L - r - x) / vx, 0.0)
+            if tt < best:
+                best, btype, bpart = tt, EV_WALL, 1
+        if vy < 0.0:
+            tt = t + max((r - y) / vy, 0.0)
+            if tt < best:
+                best, btype, bpart = tt, EV_WALL, 2
+        elif vy > 0.0:
+            tt = t + max((L - r - y) / vy, 0.0)
+            if tt < best:
+                best, btype, bpart = tt, EV_WALL, 3
+        # -- the plate (cached until the particle next collides) --
+        if plate_n[i] != ncoll[i] or plate_t[i] < t:
+            if I[I_DRIVE] == DRIVE_SINE:
+                tt, nit = plate_time_sine(z, vz, t, P)
+                C[C_PLATE_ITER] += nit
+            else:
+                tt = plate_time_lin(z, vz, t, P, I)
+            plate_t[i] = tt
+            plate_n[i] = ncoll[i]
+        if plate_t[i] < best:
+            best, btype, bpart = plate_t[i], EV_PLATE, 0
+
+    # -- pairs in the 27 neighbouring cells --
+    sig2 = 4.0 * r * r
+    for dzc in range(-1, 2):
+        kz = cz + dzc
+        shz = 0.0
+        if periodic:
+            if kz < 0:
+                kz += ncz
+                shz = L
+            elif kz >= ncz:
+                kz -= ncz
+                shz = -L
+        elif kz < 0 or kz >= ncz:
+            continue
+        for dyc in range(-1, 2):
+            ky = cy + dyc
+            shy = 0.0
+            if periodic:
+                if ky < 0:
+                    ky += ncx
+                    shy = L
+                elif ky >= ncx:
+                    ky -= ncx
+                    shy = -L
+            elif ky < 0 or ky >= ncx:
+                continue
+            for dxc in range(-1, 2):
+                kx = cx + dxc
+                shx = 0.0
+                if periodic:
+                    if kx < 0:
+                        kx += ncx
+                        shx = L
+                    elif kx >= ncx:
+                        kx -= ncx
+                        shx = -L
+                elif kx < 0 or kx >= ncx:
+                    continue
+                j = cell_head[(kz * ncx + ky) * ncx + kx]
+                while j >= 0:
+                    if j != i:
+                        # pair_time(i, j, ...) inlined, with i's state at t computed once
+                        dj = t - tp[j]
+                        ux = vx - vel[j, 0]
+                        uy = vy - vel[j, 1]
+                        vzj = vel[j, 2] - g * dj
+                        uz = vz - vzj
+                        rx = x - (pos[j, 0] + vel[j, 0] * dj) + shx
+                        ry = y - (pos[j, 1] + vel[j, 1] * dj) + shy
+                        rz = z - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz
+                        bb = rx * ux + ry * uy + rz * uz
+                        tt = INF
+                        if bb < 0.0:
+                            cc = rx * rx + ry * ry + rz * rz - sig2
+                            if cc <= 0.0:
+                                tt = t
+                            else:
+                                u2 = ux * ux + uy * uy + uz * uz
+                                disc = bb * bb - u2 * cc
+                                if disc >= 0.0:
+                                    tt = t + cc / (-bb + math.sqrt(disc))
+                        if tt < INF:
+                            if tt < best:
+                                best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
+                            if tt < ev_t[j]:       # j meets i before its own next event
+                                ev_t[j] = tt
+                                ev_type[j] = EV_PAIR
+                                ev_partner[j] = i
+                                ev_pcount[j] = ncoll[i]
+                                tree_update(j, ev_t, tree, I[I_M])
+                    j = cell_next[j]
+
+    ev_t[i] = best
+    ev_type[i] = btype
+    ev_partner[i] = bpart
+    ev_pcount[i] = bcount
+    tree_update(i, ev_t, tree, I[I_M])
+
+
+# =============================================================================================
+# event calendar: tournament tree
+# =============================================================================================
+@njit(cache=True)
+def tree_update(s, ev_t, tree, M):
+    k = (M + s) >> 1
+    while k >= 1:
+        a = tree[2 * k]
+        b = tree[2 * k + 1]
+        tree[k] = a if ev_t[a] <= ev_t[b] else b
+        k >>= 1
+
+
+@njit(cache=True)
+def tree_build(ev_t, tree, M):
+    for s in range(M):
+        tree[M + s] = s
+    for k in range(M - 1, 0, -1):
+        a = tree[2 * k]
+        b = tree[2 * k + 1]
+        tree[k] = a if ev_t[a] <= ev_t[b] else b
+
+
+# =============================================================================================
+# cell lists
+# =============================================================================================
+@njit(cache=True)
+def cell_remove(i, cell_of, cell_head, cell_next, cell_prev):
+    c = cell_of[i]
+    p = cell_prev[i]
+    n = cell_next[i]
+    if p >= 0:
+        cell_next[p] = n
+    else:
+        cell_head[c] = n
+    if n >= 0:
+        cell_prev[n] = p
+    cell_of[i] = -1
+
+
+@njit(cache=True)
+def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev):
+    h = cell_head[c]
+    cell_next[i] = h
+    cell_prev[i] = -1
+    if h >= 0:
+        cell_prev[h] = i
+    cell_head[c] = i
+    cell_of[i] = c
+
+
+@njit(cache=True)
+def cell_of_position(x, y, z, P, I):
+    ncx = I[I_NCX]
+    ncz = I[I_NCZ]
+    cx = min(max(int(math.floor(x / P[P_WX])), 0), ncx - 1)
+    cy = min(max(int(math.floor(y / P[P_WX])), 0), ncx - 1)
+    cz = min(max(int(math.floor((z - P[P_ZBASE]) / P[P_WZ])), 0), ncz - 1)
+    return cell_index(cx, cy, cz, I)
+
+
+# =============================================================================================
+# sampling (at regular times, never at events)
+# =============================================================================================
+@njit(cache=True)
+def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
+    N = I[I_N]
+    g = P[P_G]
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    etot = 0.0
+    nzb = I[I_NZB]
+    nhb = I[I_NHB]
+    for i in range(N):
+        d = t - tp[i]
+        vx = vel[i, 0]
+        vy = vel[i, 1]
+        vz = vel[i, 2] - g * d
+        z = pos[i, 2] + (vel[i, 2] - 0.5 * g * d) * d
+        vx2 = vx * vx
+        vy2 = vy * vy
+        vz2 = vz * vz
+        sx += vx2
+        sy += vy2
+        sz += vz2
+        etot += 0.5 * (vx2 + vy2 + vz2) + g * z
+        if I[I_PROF] == 1:
+            b = int(math.floor((z - P[P_ZMIN]) / P[P_DZ]))
+            if 0 <= b < nzb:
+                prof[b, PR_N] += 1.0
+                prof[b, PR_VX2] += vx2
+                prof[b, PR_VY2] += vy2
+                prof[b, PR_VZ2] += vz2
+                if vz < 0.0:
+                    prof[b, PR_ND] += 1.0
+                    prof[b, PR_VX2D] += vx2
+                    prof[b, PR_VY2D] += vy2
+                    prof[b, PR_VZ2D] += vz2
+        if I[I_HIST] == 1 and P[P_HZLO] <= z < P[P_HZHI]:
+            vm = P[P_HVMAX]
+            for q in range(3):
+                v = vx if q == 0 else (vy if q == 1 else vz)
+                bb = int(math.floor((v + vm) / (2.0 * vm) * nhb))
+                if bb < 0:
+                    hist[q, nhb] += 1.0          # underflow
+                elif bb >= nhb:
+                    hist[q, nhb + 1] += 1.0      # overflow
+                else:
+                    hist[q, bb] += 1.0
+    S[k, S_TX] = sx / N
+    S[k, S_TY] = sy / N
+    S[k, S_TZ] = sz / N
+    S[k, S_ETOT] = etot
+    S[k, S_EIN] = acc[0]
+    S[k, S_EPP] = acc[1]
+    S[k, S_EW] = acc[2]
+    S[k, S_EZ] = acc[3]
+    S[k, S_NPP] = acc[4]
+    for q in range(5):
+        acc[q] = 0.0
+
+
+# =============================================================================================
+# the event loop
+# =============================================================================================
+@njit(cache=True)
+def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner, ev_pcount,
+               tree, cell_of, cell_head, cell_next, cell_prev, plate_t, plate_n, P, I, C,
+               S, acc, prof, hist):
+    """Process events until n_samples more samples have been taken; returns the time."""
+    N = I[I_N]
+    M = I[I_M]
+    g = P[P_G]
+    L = P[P_L]
+    ep = P[P_EP]
+    ew = P[P_EW]
+    tc = P[P_TC]
+    periodic = I[I_PERIODIC] == 1
+    ncx = I[I_NCX]
+    ncz = I[I_NCZ]
+    budget = I[I_BUDGET] == 1
+    k = 0
+    t = ev_t[tree[1]]
+    while k < n_samples:
+        s = tree[1]
+        t = ev_t[s]
+        C[C_EVENTS] += 1
+        if s == N:                                     # ---- sample
+            take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist)
+            k += 1
+            I[I_KS] += 1
+            C[C_SAMPLES] += 1
+            ev_t[N] = P[P_T0S] + I[I_KS] * P[P_DT]
+            tree_update(N, ev_t, tree, M)
+            continue
+        i = s
+        typ = ev_type[i]
+        if typ == EV_PAIR:                             # ---- pair collision
+            j = ev_partner[i]
+            if ncoll[j] != ev_pcount[i]:
+                C[C_INVALID] += 1
+                predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                        cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+                continue
+            advance(i, t, pos, vel, tp, P)
+            advance(j, t, pos, vel, tp, P)
+            nx = pos[i, 0] - pos[j, 0]
+            ny = pos[i, 1] - pos[j, 1]
+            nz = pos[i, 2] - pos[j, 2]
+            if periodic:
+                nx -= L * round(nx / L)
+                ny -= L * round(ny / L)
+                nz -= L * round(nz / L)
+            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx /= nn
+            ny /= nn
+            nz /= nn
+            vn = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
+                  + (vel[i, 2] - vel[j, 2]) * nz)
+            e = ep
+            if e < 1.0 and (t - tlast[i] < tc or t - tlast[j] < tc):
+                e = 1.0                                # TC guard against inelastic collapse
+                C[C_GUARD_TC] += 1
+            q = 0.5 * (1.0 + e) * vn
+            vzi0 = vel[i, 2]
+            vzj0 = vel[j, 2]
+            vel[i, 0] -= q * nx
+            vel[i, 1] -= q * ny
+            vel[i, 2] -= q * nz
+            vel[j, 0] += q * nx
+            vel[j, 1] += q * ny
+            vel[j, 2] += q * nz
+            if budget:
+                acc[1] += 0.25 * (1.0 - e * e) * vn * vn                    # q_pp
+                acc[3] += 0.5 * (vzi0 * vzi0 + vzj0 * vzj0                   # q_z, eq. (7)
+                                 - vel[i, 2] * vel[i, 2] - vel[j, 2] * vel[j, 2])
+                acc[4] += 1.0
+            ncoll[i] += 1
+            ncoll[j] += 1
+            tlast[i] = t
+            tlast[j] = t
+            C[C_PP] += 1
+            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(j, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+        elif typ == EV_CELL:                           # ---- cell crossing
+            face = ev_partner[i]
+            c = cell_of[i]
+            cx = c % ncx
+            cy = (c // ncx) % ncx
+            cz = c // (ncx * ncx)
+            if face == 0:
+                cx -= 1
+            elif face == 1:
+                cx += 1
+            elif face == 2:
+                cy -= 1
+            elif face == 3:
+                cy += 1
+            elif face == 4:
+                cz -= 1
+            else:
+                cz += 1
+            if periodic:
+                advance(i, t, pos, vel, tp, P)
+                if cx < 0:
+                    cx += ncx
+                    pos[i, 0] += L
+                elif cx >= ncx:
+                    cx -= ncx
+                    pos[i, 0] -= L
+                if cy < 0:
+                    cy += ncx
+                    pos[i, 1] += L
+                elif cy >= ncx:
+                    cy -= ncx
+                    pos[i, 1] -= L
+                if cz < 0:
+                    cz += ncz
+                    pos[i, 2] += L
+                elif cz >= ncz:
+                    cz -= ncz
+                    pos[i, 2] -= L
+            cell_remove(i, cell_of, cell_head, cell_next, cell_prev)
+            cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev)
+            C[C_CELL] += 1
+            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+        elif typ == EV_WALL:                           # ---- side wall
+            advance(i, t, pos, vel, tp, P)
+            ax = ev_partner[i] // 2                    # 0: x, 1: y
+            v0 = vel[i, ax]
+            e = ew
+            if e < 1.0 and t - tlast[i] < tc:
+                e = 1.0
+                C[C_GUARD_TC] += 1
+            vel[i, ax] = -e * v0
+            if budget:
+                acc[2] += 0.5 * (1.0 - e * e) * v0 * v0
+            if plate_n[i] == ncoll[i]:
+                plate_n[i] += 1                        # v_z unchanged: plate time still valid
+            ncoll[i] += 1
+            tlast[i] = t
+            C[C_WALL] += 1
+            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+        elif typ == EV_PLATE:                          # ---- vibrating bottom
+            advance(i, t, pos, vel, tp, P)
+            zb = plate_z(t, P, I)
+            if pos[i, 2] - P[P_R] - zb < -1e-12:
+                C[C_PLATE_FIX] += 1
+            pos[i, 2] = zb + P[P_R]                    # remove round-off: contact exactly
+            vb = plate_v(t, P, I)
+            v0 = vel[i, 2]
+            v1 = 2.0 * vb - v0                          # elastic in the plate frame
+            if v1 - vb < P[P_VSTICK]:
+                v1 = vb + P[P_VSTICK]                   # sticking guard (counted)
+                C[C_GUARD_STICK] += 1
+            vel[i, 2] = v1
+            if budget:
+                acc[0] += 0.5 * (v1 * v1 - v0 * v0)
+            ncoll[i] += 1
+            tlast[i] = t
+            C[C_PLATE] += 1
+            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+        else:                                          # no event left for i (cannot happen
+            ev_t[i] = INF                              # with gravity; safe for static gas)
+            tree_update(i, ev_t, tree, M)
+    return t
+
+
+@njit(cache=True)
+def predict_all(t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+    for i in range(I[I_N]):
+        ev_t[i] = INF
+    tree_build(ev_t, tree, I[I_M])
+    for i in range(I[I_N]):
+        predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
+                cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+
+
+@njit(cache=True)
+def synchronise(t, pos, vel, tp, N, P):
+    for i in range(N):
+        advance(i, t, pos, vel, tp, P)
+
+
+@njit(cache=True)
+def rebase(shift, tp, tlast, ev_t, plate_t, P):
+    """Subtract ``shift`` (a whole number of plate periods) from every clock, so that times, and
+    with them the plate phase w t, keep full precision in long runs. Event order is unchanged."""
+    for i in range(tp.shape[0]):
+        tp[i] -= shift
+        tlast[i] -= shift
+        plate_t[i] -= shift
+    for s in range(ev_t.shape[0]):
+        ev_t[s] -= shift
+    P[P_T0S] -= shift

@@ -1,0 +1,138 @@
+"""netCDF output: CF-style attributes, provenance, atomic writes.
+
+A run file (``results/runs/<drive>/<point>.nc``) written by :func:`granular.run.run` holds
+
+* coordinate ``z`` [m] (profile bin centres) when profiles were requested, with
+  ``n`` [m-3], ``T_x``, ``T_y``, ``T_z``, ``T_x_down``, ``T_y_down``, ``T_z_down`` [m2 s-2],
+  each with ``<name>_err`` (batch-means standard error);
+* coordinate ``v`` [m s-1] with ``hist_v_x``, ``hist_v_y``, ``hist_v_z`` [s m-1] (probability
+  densities in the layer ``hist_z_lo <= z < hist_z_hi``) when histograms were requested;
+* scalars ``theta``, ``T_xy_mean``, ``T_z_mean``, ``T_x_mean``, ``T_y_mean`` and, with the budget,
+  ``Q_in``, ``Q_pp``, ``Q_w``, ``Q_z``, ``dEdt`` [W] (m = 1 kg), each with ``<name>_err``;
+* the error trace ``trace_sim_time`` [s], ``trace_cpu_time`` [s], ``trace_theta_rel_err`` over ``trace``;
+* attributes: every physical, run-control and diagnostics parameter under its own name, the counts
+  (``n_collisions``, ``n_collisions_pp``, ``n_collisions_wall``, ``n_collisions_plate``, ``n_events``,
+  ``n_guard``), ``sim_time_s``, ``wall_time_s``, ``cpu_time_s``, ``stop_reason``, the steady-state
+  evidence and provenance (``git_commit``, ``code_version``, package versions, ``created``).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# units and long names, one home for every variable name that the project writes
+VARIABLES = {
+    "z": ("m", "height of particle centre above the plate's mean position"),
+    "v": ("m s-1", "velocity component (histogram bin centre)"),
+    "n": ("m-3", "number density"),
+    "T_x": ("m2 s-2", "temperature component <v_x^2> (m = k = 1)"),
+    "T_y": ("m2 s-2", "temperature component <v_y^2> (m = k = 1)"),
+    "T_z": ("m2 s-2", "temperature component <v_z^2> (m = k = 1)"),
+    "T_x_down": ("m2 s-2", "<v_x^2> of particles with v_z < 0"),
+    "T_y_down": ("m2 s-2", "<v_y^2> of particles with v_z < 0"),
+    "T_z_down": ("m2 s-2", "<v_z^2> of particles with v_z < 0"),
+    "hist_v_x": ("s m-1", "probability density of v_x in the histogram layer"),
+    "hist_v_y": ("s m-1", "probability density of v_y in the histogram layer"),
+    "hist_v_z": ("s m-1", "probability density of v_z in the histogram layer"),
+    "theta": ("1", "temperature ratio T_xy / T_z"),
+    "T_x_mean": ("m2 s-2", "bulk <v_x^2> over all particles"),
+    "T_y_mean": ("m2 s-2", "bulk <v_y^2> over all particles"),
+    "T_xy_mean": ("m2 s-2", "bulk horizontal temperature (T_x + T_y) / 2"),
+    "T_z_mean": ("m2 s-2", "bulk vertical temperature <v_z^2>"),
+    "Q_in": ("W", "energy input rate at the vibrating plate (m = 1 kg)"),
+    "Q_pp": ("W", "energy dissipation rate in particle-particle collisions"),
+    "Q_w": ("W", "energy dissipation rate at the side walls"),
+    "Q_z": ("W", "net vertical kinetic energy lost in particle-particle collisions, eq. (7)"),
+    "dEdt": ("W", "rate of change of total (kinetic + potential) energy over the sample"),
+    "trace_sim_time": ("s", "simulated sampling time at the trace point"),
+    "trace_cpu_time": ("s", "CPU time of the event loop at the trace point"),
+    "trace_theta_rel_err": ("1", "running relative standard error of theta"),
+    "trace_theta": ("1", "running estimate of theta"),
+}
+
+
+def annotate(ds):
+    """Attach ``units`` and ``long_name`` to every known variable (and ``_err`` twins)."""
+    for name in list(ds.variables):
+        base = name[:-4] if name.endswith("_err") else name
+        if base in VARIABLES:
+            units, long_name = VARIABLES[base]
+            ds[name].attrs.setdefault("units", units)
+            ds[name].attrs.setdefault("long_name", long_name + (" (standard error)" if base != name else ""))
+    return ds
+
+
+def git_commit() -> str:
+    try:
+        here = Path(__file__).resolve().parent
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        commit = out.stdout.strip() or "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return commit + ("-dirty" if dirty else "")
+    except Exception:  # no git, not a repo: provenance says so rather than failing the run
+        return "unknown"
+
+
+def provenance() -> dict:
+    import netCDF4
+    import numba
+    import scipy
+    import xarray
+
+    from . import code_version
+    return {
+        "git_commit": git_commit(),
+        "code_version": code_version(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "version_numpy": np.__version__,
+        "version_numba": numba.__version__,
+        "version_scipy": scipy.__version__,
+        "version_xarray": xarray.__version__,
+        "version_netCDF4": netCDF4.__version__,
+        "Conventions": "CF-1.8",
+    }
+
+
+def clean_attrs(attrs: dict) -> dict:
+    """netCDF attributes must be str/number/array: bools become ints, None becomes ''."""
+    out = {}
+    for k, v in attrs.items():
+        if isinstance(v, (bool, np.bool_)):
+            v = int(v)
+        elif v is None:
+            v = ""
+        elif isinstance(v, (np.integer,)):
+            v = int(v)
+        elif isinstance(v, (np.floating,)):
+            v = float(v)
+        out[k] = v
+    return out
+
+
+def write_netcdf(ds, path) -> Path:
+    """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
+
+    An interrupted run therefore leaves either the previous file or nothing, never a partial file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ds = annotate(ds)
+    ds.attrs = clean_attrs(ds.attrs)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

@@ -1,0 +1,426 @@
+"""The Python side of a run: initial state, warm-up, sampling in batches, adaptive stop, results.
+
+``simulate(physics, control, diagnostics)`` returns an ``xarray.Dataset`` laid out as described
+in :mod:`granular.io`. The event loop itself is :func:`granular.engine.run_events`.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import engine as E
+from . import stats
+from .params import Diagnostics, ParameterError, Physics, RunControl, lattice_sites
+
+N_BATCHES = 256          # sampling is split into this many batches (profile errors, adaptivity)
+MIN_BATCHES = 32         # never stop on target before this many batches
+MAX_CELLS = 4_000_000
+
+
+@dataclass
+class State:
+    """All arrays of one simulation (names as in engine.py's docstring)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    tp: np.ndarray
+    tlast: np.ndarray
+    ncoll: np.ndarray
+    ev_t: np.ndarray
+    ev_type: np.ndarray
+    ev_partner: np.ndarray
+    ev_pcount: np.ndarray
+    tree: np.ndarray
+    cell_of: np.ndarray
+    cell_head: np.ndarray
+    cell_next: np.ndarray
+    cell_prev: np.ndarray
+    plate_t: np.ndarray
+    plate_n: np.ndarray
+    P: np.ndarray
+    I: np.ndarray
+    C: np.ndarray
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(5))
+    t_offset: float = 0.0       # simulated time removed by rebasing
+
+    def arrays(self):
+        return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.ev_type,
+                self.ev_partner, self.ev_pcount, self.tree, self.cell_of, self.cell_head,
+                self.cell_next, self.cell_prev, self.plate_t, self.plate_n, self.P, self.I, self.C)
+
+    @property
+    def N(self):
+        return int(self.I[E.I_N])
+
+    @property
+    def now(self):
+        return float(self.ev_t[self.tree[1]])
+
+
+def default_T0(ph: Physics) -> float:
+    """Initial temperature when none is given: of the order of the steady state."""
+    if ph.boundary == "periodic":
+        return 1.0
+    if ph.drive == "static" or ph.a == 0:
+        return ph.g * 10.0 * ph.r_p
+    vmax = ph.a * ph.omega if ph.drive == "sine" else 4.0 * ph.a * ph.f
+    return 0.5 * vmax ** 2
+
+
+def cell_width(ph: Physics, ctrl: RunControl) -> float:
+    """Cell width: ``ctrl.cell_width`` if set, else one column over the whole bottom for a small
+    box (N <= 100: crossings would cost more than the pair checks they save; see
+    benchmarks/bench_engine.py), else one diameter. The physics does not depend on it."""
+    if ctrl.cell_width > 0:
+        return ctrl.cell_width
+    if ph.boundary == "box" and ph.N <= 100:
+        return ph.L
+    return 2.0 * ph.r_p
+
+
+def initial_positions(ph: Physics, rng) -> np.ndarray:
+    """Non-overlapping random positions: a jittered simple-cubic lattice (filled from the plate
+    upwards in the box; random sites in the periodic cube)."""
+    N, r, L = ph.N, ph.r_p, ph.L
+    d = 2.0 * r
+    if ph.boundary == "periodic":
+        n1 = int(math.floor(L / (d * (1.0 + 1e-6))))
+        sites = lattice_sites(N, L, r, periodic=True)
+        idx = np.sort(rng.choice(sites, size=N, replace=False))
+        sp = L / n1
+        ijk = np.stack([idx % n1, (idx // n1) % n1, idx // (n1 * n1)], axis=1)
+        jit = 0.45 * (sp - d)
+        return (ijk + 0.5) * sp + rng.uniform(-jit, jit, size=(N, 3))
+    n1 = int(math.floor((L - d) / (d * 1.02))) + 1
+    sp = (L - d) / (n1 - 1) if n1 > 1 else 0.0
+    spz = 1.05 * d
+    idx = np.arange(N)
+    ijk = np.stack([idx % n1, (idx // n1) % n1, idx // (n1 * n1)], axis=1).astype(float)
+    pos = np.empty((N, 3))
+    pos[:, 0] = r + ijk[:, 0] * sp if n1 > 1 else L / 2
+    pos[:, 1] = r + ijk[:, 1] * sp if n1 > 1 else L / 2
+    pos[:, 2] = ph.a + r + 0.05 * d + ijk[:, 2] * spz
+    jit = 0.45 * (sp - d) if n1 > 1 else 0.0
+    jit = min(jit, r)
+    pos[:, :2] += rng.uniform(-jit, jit, size=(N, 2)) if jit > 0 else 0.0
+    pos[:, :2] = np.clip(pos[:, :2], r, L - r)
+    pos[:, 2] += rng.uniform(0.0, 0.02 * d, size=N)
+    return pos
+
+
+def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | None = None,
+               pos=None, vel=None) -> State:
+    """Build the arrays, cells and event calendar for a fresh run at time 0."""
+    rng = np.random.default_rng(ctrl.seed)
+    N, r, L = ph.N, ph.r_p, ph.L
+    periodic = ph.boundary == "periodic"
+    T0 = default_T0(ph) if T0 is None else T0
+    if pos is None:
+        pos = initial_positions(ph, rng)
+    if vel is None:
+        vel = rng.normal(0.0, math.sqrt(T0), size=(N, 3))
+        if periodic and N > 1:
+            vel -= vel.mean(axis=0)
+            vel *= math.sqrt(3 * N * T0 / (vel ** 2).sum())
+    pos = np.ascontiguousarray(pos, dtype=float)
+    vel = np.ascontiguousarray(vel, dtype=float)
+
+    d = 2.0 * r
+    wmin = max(d, cell_width(ph, ctrl))
+    ncx = max(1, int(math.floor(L / (wmin * (1.0 + 1e-9)))))
+    wx = L / ncx
+    if periodic:
+        if ncx < 3:
+            raise ParameterError("L", f"the periodic cube needs L >= 3 diameters, got L/(2 r_p) = {L / d:.3f}")
+        ncz, wz, zbase = ncx, wx, 0.0
+    else:
+        wz = wx
+        zbase = -ph.a
+        H = max(float(pos[:, 2].max()) + 2 * d, 30.0 * T0 / ph.g, diag.z_max, 20 * d) - zbase
+        ncz = int(math.ceil(H / wz)) + 1
+        ncz = max(2, min(ncz, MAX_CELLS // (ncx * ncx)))
+    M = 1
+    while M < N + 1:
+        M *= 2
+
+    P = np.zeros(E.NP)
+    P[E.P_L], P[E.P_R], P[E.P_G] = L, r, ph.g
+    P[E.P_EP], P[E.P_EW], P[E.P_A], P[E.P_OMEGA] = ph.e_p, ph.e_w, ph.a, ph.omega
+    P[E.P_WX], P[E.P_WZ], P[E.P_ZBASE] = wx, wz, zbase
+    P[E.P_TC], P[E.P_VSTICK], P[E.P_DT] = ctrl.t_c, ctrl.v_stick, ctrl.dt_sample
+    P[E.P_ZMIN], P[E.P_DZ] = diag.z_min, diag.dz
+    P[E.P_HZLO], P[E.P_HZHI], P[E.P_HVMAX] = diag.hist_z_lo, diag.hist_z_hi, diag.hist_v_max
+    P[E.P_T0S] = 0.0
+    I = np.zeros(E.NI, dtype=np.int64)
+    I[E.I_N], I[E.I_NCX], I[E.I_NCZ], I[E.I_PERIODIC] = N, ncx, ncz, int(periodic)
+    I[E.I_DRIVE] = E.DRIVE_CODES[ph.drive if ph.a > 0 else "static"]
+    I[E.I_M] = M
+    I[E.I_NZB], I[E.I_NHB] = diag.n_zbins, diag.hist_bins
+    I[E.I_PROF], I[E.I_HIST], I[E.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
+    I[E.I_KS] = 1
+
+    st = State(pos=pos, vel=vel, tp=np.zeros(N), tlast=np.full(N, -np.inf),
+               ncoll=np.zeros(N, dtype=np.int64), ev_t=np.full(M, np.inf),
+               ev_type=np.zeros(M, dtype=np.int64), ev_partner=np.full(M, -1, dtype=np.int64),
+               ev_pcount=np.zeros(M, dtype=np.int64), tree=np.zeros(2 * M, dtype=np.int64),
+               cell_of=np.full(N, -1, dtype=np.int64),
+               cell_head=np.full(ncx * ncx * ncz, -1, dtype=np.int64),
+               cell_next=np.full(N, -1, dtype=np.int64), cell_prev=np.full(N, -1, dtype=np.int64),
+               plate_t=np.full(N, -np.inf), plate_n=np.full(N, -1, dtype=np.int64),
+               P=P, I=I, C=np.zeros(E.NC, dtype=np.int64))
+    for i in range(N):
+        c = E.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
+        E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev)
+    st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
+    E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.ev_type, st.ev_partner,
+                  st.ev_pcount, st.tree, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
+                  st.plate_n, st.P, st.I, st.C)
+    return st
+
+
+def rebase(st: State, ph: Physics):
+    """Shift all clocks back by whole plate periods (all of the elapsed time if undriven)."""
+    t = st.now
+    if st.I[E.I_DRIVE] != E.DRIVE_STATIC:
+        per = 1.0 / ph.f
+        shift = math.floor(t / per) * per
+    else:
+        shift = math.floor(t)
+    if shift > 0:
+        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.plate_t, st.P)
+        st.t_offset += shift
+
+
+def advance_samples(st: State, n: int, S=None, prof=None, hist=None):
+    """Run the event loop until n more samples are taken. Returns (S, prof, hist, cpu seconds)."""
+    if S is None:
+        S = np.zeros((n, E.NS))
+    if prof is None:
+        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
+    if hist is None:
+        hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
+    c0 = time.process_time()
+    E.run_events(n, *st.arrays(), S, st.acc, prof, hist)
+    return S, prof, hist, time.process_time() - c0
+
+
+# ---- JIT: compile once, under a lock, so concurrent jobs never race on numba's cache --------
+@contextlib.contextmanager
+def _file_lock(path):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def warm_jit():
+    """Compile (or load from the on-disk cache) every kernel, under an exclusive file lock.
+
+    The lock lives next to numba's cache (NUMBA_CACHE_DIR, else the package's __pycache__), so
+    two processes starting at once compile one after the other and the second loads the cache.
+    """
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.dirname(E.__file__), "__pycache__")
+    with _file_lock(os.path.join(cache_dir, "granular-jit.lock")):
+        for drive, boundary in (("sine", "box"), ("triangle", "box"), ("static", "periodic")):
+            if boundary == "box":
+                ph = Physics(N=4, drive=drive, a=1e-3 if drive != "static" else 0.0)
+            else:
+                ph = Physics(N=8, L=1.0, r_p=0.1, drive="static", a=0.0, g=0.0, boundary="periodic")
+            st = make_state(ph, RunControl(dt_sample=1e-3, t_sample=1e-2), Diagnostics(hist=True))
+            advance_samples(st, 2)
+
+
+# ---- results -------------------------------------------------------------------------------
+def _budget(S, dt):
+    """Mean rate and blocking error of each energy flux from the per-interval series."""
+    out = {}
+    for name, col in (("Q_in", E.S_EIN), ("Q_pp", E.S_EPP), ("Q_w", E.S_EW), ("Q_z", E.S_EZ)):
+        q = S[:, col] / dt
+        out[name] = float(q.mean())
+        out[name + "_err"] = stats.blocking_error(q)[0]
+    return out
+
+
+def _theta(S):
+    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
+    return stats.ratio_error(txy, S[:, E.S_TZ])
+
+
+def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
+    """Run one simulation and return its results as an xarray.Dataset (see granular.io)."""
+    import xarray as xr
+
+    from .io import provenance
+
+    log = log or (lambda msg: None)
+    warm_jit()
+    wall0 = time.time()
+    st = make_state(ph, ctrl, diag, T0=ctrl.T0 or None)
+    dt = ctrl.dt_sample
+    # -- warm-up (discarded) --
+    n_warm = int(math.ceil(ctrl.t_warmup / dt))
+    done = 0
+    while done < n_warm:
+        n = min(n_warm - done, 200_000)
+        advance_samples(st, n)
+        rebase(st, ph)
+        done += n
+    warm_C = st.C.copy()
+    st.C[:] = 0
+    E_start = _energy(st)
+    # -- sampling in batches --
+    n_total = max(1, int(round(ctrl.t_sample / dt)))
+    spb = max(1, n_total // N_BATCHES)
+    nb_max = max(1, n_total // spb)
+    S_all = np.zeros((nb_max * spb, E.NS))
+    profs = []
+    hist = np.zeros((3, diag.hist_bins + 2))
+    cpu = 0.0
+    trace = []
+    stop_reason = "t_sample"
+    last_log = time.time()
+    nb = 0
+    for b in range(nb_max):
+        S, prof, hist, c = advance_samples(st, spb, S=S_all[b * spb:(b + 1) * spb], hist=hist)
+        rebase(st, ph)
+        cpu += c
+        nb = b + 1
+        if diag.profiles:
+            profs.append(prof.copy())
+        th, th_err, _ = _theta(S_all[: nb * spb]) if nb * spb >= 8 else (math.nan, math.nan, False)
+        rel = abs(th_err / th) if th else math.nan
+        trace.append((nb * spb * dt, cpu, rel, th))
+        if ctrl.progress_s and time.time() - last_log > ctrl.progress_s:
+            last_log = time.time()
+            frac = nb / nb_max
+            eta = (time.time() - wall0) * (1 - frac) / max(frac, 1e-12)
+            ncol = int(st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE])
+            log(f"t_sim={nb * spb * dt:.4g} s ({100 * frac:.1f}% of t_sample), ETA {eta:.0f} s, "
+                f"theta={th:.5f}+-{th_err:.1e}, {ncol / max(cpu, 1e-9):.3g} coll/s")
+        if ctrl.target_rel_err > 0 and nb >= MIN_BATCHES and nb * spb * dt >= ctrl.min_t_sample \
+                and rel < ctrl.target_rel_err:
+            stop_reason = "target"
+            break
+        if ctrl.max_cpu_s > 0 and cpu >= ctrl.max_cpu_s:
+            stop_reason = "max_cpu_s"
+            break
+    S_all = S_all[: nb * spb]
+    t_s = S_all.shape[0] * dt
+    wall = time.time() - wall0
+    return _dataset(ph, ctrl, diag, st, S_all, profs, hist, t_s, cpu, wall, trace, stop_reason,
+                    E_start, warm_C, xr, provenance)
+
+
+def _energy(st: State) -> float:
+    """Total kinetic + potential energy now (all particles moved to the current time)."""
+    t = st.now
+    E.synchronise(t, st.pos, st.vel, st.tp, st.N, st.P)
+    g = st.P[E.P_G]
+    return float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
+
+
+def _dataset(ph, ctrl, diag, st, S, profs, hist, t_s, cpu, wall, trace, stop_reason, E_start,
+             warm_C, xr, provenance):
+    N = ph.N
+    dt = ctrl.dt_sample
+    data = {}
+    coords = {}
+    th, th_err, th_plateau = _theta(S)
+    data["theta"] = th
+    data["theta_err"] = th_err
+    for name, col in (("T_x_mean", E.S_TX), ("T_y_mean", E.S_TY), ("T_z_mean", E.S_TZ)):
+        data[name] = float(S[:, col].mean())
+        data[name + "_err"] = stats.blocking_error(S[:, col])[0]
+    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
+    data["T_xy_mean"] = float(txy.mean())
+    data["T_xy_mean_err"] = stats.blocking_error(txy)[0]
+    attrs = {}
+    if diag.budget:
+        data.update(_budget(S, dt))
+        dEdt = (S[-1, E.S_ETOT] - E_start) / t_s
+        data["dEdt"] = float(dEdt)
+        data["dEdt_err"] = math.nan
+        residual = data["Q_in"] - data["Q_pp"] - data["Q_w"] - dEdt
+        scale = max(abs(data["Q_in"]), 1e-300)
+        attrs["budget_residual_rel"] = float(residual / scale)   # exact bookkeeping: round-off only
+        attrs["budget_imbalance_sigma"] = float(
+            (data["Q_in"] - data["Q_pp"] - data["Q_w"])
+            / max(math.hypot(data["Q_in_err"], data["Q_pp_err"], data["Q_w_err"]), 1e-300))
+    ds = xr.Dataset({k: ((), v) for k, v in data.items()})
+    if diag.profiles and profs:
+        pr = np.stack(profs)                        # (batch, z, column)
+        nb = pr.shape[0]
+        z = diag.z_min + (np.arange(diag.n_zbins) + 0.5) * diag.dz
+        ds = ds.assign_coords(z=z)
+        n_samples_b = S.shape[0] / nb
+        dens = pr[:, :, E.PR_N] / (n_samples_b * ph.L ** 2 * diag.dz)
+        m, e = stats.batch_mean(dens)
+        ds["n"] = ("z", m)
+        ds["n_err"] = ("z", e)
+        for name, col, cnt in (("T_x", E.PR_VX2, E.PR_N), ("T_y", E.PR_VY2, E.PR_N),
+                               ("T_z", E.PR_VZ2, E.PR_N), ("T_x_down", E.PR_VX2D, E.PR_ND),
+                               ("T_y_down", E.PR_VY2D, E.PR_ND), ("T_z_down", E.PR_VZ2D, E.PR_ND)):
+            R, Re = stats.batch_ratio(pr[:, :, col], pr[:, :, cnt])
+            ds[name] = ("z", R)
+            ds[name + "_err"] = ("z", Re)
+        ds["counts"] = ("z", pr[:, :, E.PR_N].sum(axis=0))
+        ds["counts"].attrs.update(units="1", long_name="particle-samples in the bin")
+        attrs["sigma_max"] = float((4.0 / 3.0) * math.pi * ph.r_p ** 3 * np.nanmax(m))
+    if diag.hist:
+        nhb = diag.hist_bins
+        v = -diag.hist_v_max + (np.arange(nhb) + 0.5) * (2 * diag.hist_v_max / nhb)
+        ds = ds.assign_coords(v=v)
+        wv = 2 * diag.hist_v_max / nhb
+        for q, name in enumerate(("hist_v_x", "hist_v_y", "hist_v_z")):
+            tot = hist[q].sum()
+            ds[name] = ("v", hist[q, :nhb] / (tot * wv) if tot > 0 else np.full(nhb, np.nan))
+        attrs["hist_samples"] = float(hist[0].sum())
+        attrs["hist_outside"] = float(hist[0, nhb:].sum() + hist[1, nhb:].sum() + hist[2, nhb:].sum())
+    tr = np.array(trace) if trace else np.zeros((0, 4))
+    ds["trace_sim_time"] = ("trace", tr[:, 0])
+    ds["trace_cpu_time"] = ("trace", tr[:, 1])
+    ds["trace_theta_rel_err"] = ("trace", tr[:, 2])
+    ds["trace_theta"] = ("trace", tr[:, 3])
+    # steady-state evidence: theta over the two halves of the sample
+    h = S.shape[0] // 2
+    if h >= 8:
+        a1, e1, _ = _theta(S[:h])
+        a2, e2, _ = _theta(S[h:])
+        attrs["steady_theta_halves_sigma"] = float(abs(a1 - a2) / math.hypot(e1, e2)) if e1 and e2 else math.nan
+        tz1 = S[:h, E.S_TZ].mean()
+        tz2 = S[h:, E.S_TZ].mean()
+        ez = math.hypot(stats.blocking_error(S[:h, E.S_TZ])[0], stats.blocking_error(S[h:, E.S_TZ])[0])
+        attrs["steady_Tz_halves_sigma"] = float(abs(tz1 - tz2) / ez) if ez else math.nan
+        attrs["steady_state"] = bool(attrs["steady_theta_halves_sigma"] < 4 and attrs["steady_Tz_halves_sigma"] < 4)
+    else:
+        attrs["steady_state"] = False
+    C = st.C
+    attrs.update(ph.as_dict())
+    attrs.update({k: v for k, v in ctrl.__dict__.items()})
+    attrs.update({("diag_" + k): v for k, v in diag.__dict__.items()})
+    attrs.update(
+        n_collisions=int(C[E.C_PP] + C[E.C_WALL] + C[E.C_PLATE]),
+        n_collisions_pp=int(C[E.C_PP]), n_collisions_wall=int(C[E.C_WALL]),
+        n_collisions_plate=int(C[E.C_PLATE]), n_events=int(C[E.C_EVENTS]),
+        n_cell_crossings=int(C[E.C_CELL]), n_invalid_events=int(C[E.C_INVALID]),
+        n_guard=int(C[E.C_GUARD_TC] + C[E.C_GUARD_STICK]), n_guard_tc=int(C[E.C_GUARD_TC]),
+        n_guard_stick=int(C[E.C_GUARD_STICK]), n_plate_fix=int(C[E.C_PLATE_FIX]),
+        plate_iterations=int(C[E.C_PLATE_ITER]), n_samples=int(S.shape[0]),
+        n_collisions_warmup=int(warm_C[E.C_PP] + warm_C[E.C_WALL] + warm_C[E.C_PLATE]),
+        n_guard_warmup=int(warm_C[E.C_GUARD_TC] + warm_C[E.C_GUARD_STICK]),
+        sim_time_s=float(t_s), wall_time_s=float(wall), cpu_time_s=float(cpu),
+        stop_reason=stop_reason, theta_err_plateau=bool(th_plateau),
+        cells=f"{int(st.I[E.I_NCX])}x{int(st.I[E.I_NCX])}x{int(st.I[E.I_NCZ])}",
+    )
+    attrs.update(provenance())
+    ds.attrs = attrs
+    return ds

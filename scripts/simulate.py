@@ -1,0 +1,118 @@
+"""Run one event-driven MD simulation and write one netCDF file.
+
+From the command line (SI units throughout; m = k = 1, so T is in m^2/s^2):
+
+    python scripts/simulate.py --N 50 --r-p 1.18e-3 --L 2.265e-2 --e-p 0.9 --e-w 1 \
+        --drive sine --f 72.648 --a 1e-3 --t-warmup 20 --t-sample 100 --out run.nc
+
+From Snakemake (``script:``): ``snakemake.params.physics``, ``.control`` and ``.diagnostics`` are
+plain dicts of the fields of granular.params.Physics, RunControl and Diagnostics; the output
+is ``snakemake.output[0]`` and progress goes to ``snakemake.log[0]``.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from granular.io import write_netcdf  # noqa: E402
+from granular.params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed  # noqa: E402
+
+
+def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None) -> None:
+    """Validate, simulate, write atomically. Nothing is written if anything fails."""
+    from granular.run import simulate
+
+    ph, ctrl, diag = build(physics, control, diagnostics)
+    stream = open(log_file, "a", buffering=1) if log_file else sys.stderr
+
+    def log(msg):
+        print(msg, file=stream, flush=True)
+
+    log(f"simulate: {ph}\n  {ctrl}\n  {diag}\n  -> {out}")
+    ds = simulate(ph, ctrl, diag, log=log)
+    write_netcdf(ds, out)
+    a = ds.attrs
+    log(f"done: theta = {float(ds.theta):.5f} +- {float(ds.theta_err):.2e}, {a['n_collisions']} collisions "
+        f"in {a['cpu_time_s']:.2f} CPU s ({a['n_collisions'] / max(a['cpu_time_s'], 1e-9):.3g}/s), "
+        f"stop: {a['stop_reason']}, steady: {bool(a['steady_state'])}")
+    if log_file:
+        stream.close()
+
+
+def _add_fields(p: argparse.ArgumentParser, cls, group: str, helps: dict):
+    g = p.add_argument_group(group)
+    for f in dataclasses.fields(cls):
+        flag = "--" + f.name.replace("_", "-")
+        kw = {"dest": f"{group}.{f.name}", "default": None, "help": helps.get(f.name, "") + f" (default {f.default})"}
+        if f.type in ("bool", bool):
+            kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
+            kw["metavar"] = "{true,false}"
+        elif f.name == "drive":
+            kw["choices"] = ["sine", "triangle", "static"]
+        elif f.name == "boundary":
+            kw["choices"] = ["box", "periodic"]
+        else:
+            kw["type"] = str          # validated (and named in errors) by granular.params
+        g.add_argument(flag, **kw)
+
+
+HELP = {
+    "N": "number of spheres", "r_p": "sphere radius [m]", "L": "side of the square bottom / cube [m]",
+    "e_p": "particle-particle restitution", "e_w": "side-wall restitution",
+    "drive": "plate motion", "f": "drive frequency [Hz]", "a": "drive amplitude [m]",
+    "g": "gravity [m/s^2]", "boundary": "box (plate, walls, open top) or periodic cube (no gravity)",
+    "t_warmup": "discarded warm-up [s]", "t_sample": "maximum sampling time [s]",
+    "dt_sample": "interval between state samples [s]",
+    "target_rel_err": "stop when theta's relative error is below this (0 = off)",
+    "max_cpu_s": "CPU budget of the event loop [s] (0 = none)",
+    "min_t_sample": "never stop on target before this sampling time [s]",
+    "t_c": "TC collapse-guard time [s]", "v_stick": "minimum separation speed after a plate hit [m/s]",
+    "T0": "initial temperature [m^2/s^2] (0 = automatic)", "cell_width": "cell width [m] (0 = automatic)",
+    "seed": "RNG seed (default: derived from the physical parameters)",
+    "progress_s": "wall seconds between progress lines",
+    "profiles": "measure n(z), T_i(z)", "dz": "profile bin width [m]", "z_min": "profile bottom [m]",
+    "z_max": "profile top [m]", "hist": "velocity histograms in a layer",
+    "hist_z_lo": "histogram layer bottom [m]", "hist_z_hi": "histogram layer top [m]",
+    "hist_v_max": "histogram range [m/s]", "hist_bins": "histogram bins",
+    "budget": "energy fluxes from the events",
+}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    _add_fields(p, Physics, "physics", HELP)
+    _add_fields(p, RunControl, "control", HELP)
+    _add_fields(p, Diagnostics, "diagnostics", HELP)
+    p.add_argument("--out", required=True, help="output netCDF file")
+    p.add_argument("--log", default=None, help="append progress to this file (default: stderr)")
+    args = vars(p.parse_args(argv))
+    groups = {"physics": {}, "control": {}, "diagnostics": {}}
+    for k, v in args.items():
+        if "." in k and v is not None:
+            g, name = k.split(".", 1)
+            groups[g][name] = v
+    try:
+        if "seed" not in groups["control"]:
+            groups["control"]["seed"] = derive_seed(Physics(**groups["physics"]))
+        run(groups["physics"], groups["control"], groups["diagnostics"], args["out"], args["log"])
+    except ParameterError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _from_snakemake(sm) -> None:
+    run(dict(sm.params.physics), dict(sm.params.control), dict(sm.params.diagnostics),
+        str(sm.output[0]), str(sm.log[0]) if len(sm.log) else None)
+
+
+if __name__ == "__main__":
+    if "snakemake" in globals():
+        _from_snakemake(snakemake)  # noqa: F821
+    else:
+        sys.exit(main())

@@ -213,6 +213,56 @@ def rise_time(h, v, g):
 
 
 # =============================================================================================
+# collision rules (m = 1)
+# =============================================================================================
+@njit(cache=True)
+def collide_pair(i, j, e, pos, vel, L, periodic):
+    """Smooth spheres, normal restitution e: v_i' = v_i - (1+e)/2 [(v_i-v_j).n] n, v_j' = v_j +
+    (1+e)/2 [(v_i-v_j).n] n, n the unit vector from j to i. Both must be at the contact time.
+    Returns the kinetic energy lost, (1-e^2)/4 ((v_i-v_j).n)^2, and q_z of eq. (7)."""
+    nx = pos[i, 0] - pos[j, 0]
+    ny = pos[i, 1] - pos[j, 1]
+    nz = pos[i, 2] - pos[j, 2]
+    if periodic:
+        nx -= L * round(nx / L)
+        ny -= L * round(ny / L)
+        nz -= L * round(nz / L)
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx /= nn
+    ny /= nn
+    nz /= nn
+    vn = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
+          + (vel[i, 2] - vel[j, 2]) * nz)
+    q = 0.5 * (1.0 + e) * vn
+    vzi0 = vel[i, 2]
+    vzj0 = vel[j, 2]
+    vel[i, 0] -= q * nx
+    vel[i, 1] -= q * ny
+    vel[i, 2] -= q * nz
+    vel[j, 0] += q * nx
+    vel[j, 1] += q * ny
+    vel[j, 2] += q * nz
+    qz = 0.5 * (vzi0 * vzi0 + vzj0 * vzj0 - vel[i, 2] * vel[i, 2] - vel[j, 2] * vel[j, 2])  # eq. (7)
+    return 0.25 * (1.0 - e * e) * vn * vn, qz
+
+
+@njit(cache=True)
+def collide_wall(v_normal, e):
+    """Side wall: the normal component reverses and is scaled by e_w."""
+    return -e * v_normal
+
+
+@njit(cache=True)
+def collide_plate(vz, vb, v_stick):
+    """Elastic in the plate frame: v_z' = 2 V_b - v_z; the separation speed v_z' - V_b is raised
+    to at least v_stick (sticking guard; the caller counts when it acts)."""
+    v1 = 2.0 * vb - vz
+    if v1 - vb < v_stick:
+        v1 = vb + v_stick
+    return v1
+
+
+# =============================================================================================
 # event prediction
 # =============================================================================================
 @njit(cache=True)
@@ -281,40 +331,39 @@ def plate_time_sine(z, vz, t, P):
 
 @njit(cache=True)
 def plate_time_lin(z, vz, t, P, I):
-    """Earliest contact with a plate that moves piecewise linearly (triangle, or static)."""
+    """Earliest contact with a plate that moves piecewise linearly (triangle, or static).
+
+    The triangle is walked segment by segment; on each, the gap h0 + u s - g s^2/2 is a
+    quadratic whose downward (larger) root is the contact if it falls inside the segment.
+    Segment ends are tracked explicitly (never recomputed from a rounded phase)."""
     g = P[P_G]
     r = P[P_R]
     if I[I_DRIVE] == DRIVE_STATIC:
         return t + fall_time(z - r, vz, g)
     a = P[P_A]
     per = 2.0 * math.pi / P[P_OMEGA]
+    speed = 4.0 * a / per
     t0 = t
     s = 0.0
     if z - r > a:                      # skip the flight above the plate's reach
         s = fall_time(z - r - a, vz, g)
-        t = t0 + s
-    for _ in range(1000000):
+    t = t0 + s
+    # the segment containing t: rising on [k-1/4, k+1/4) periods, falling on [k+1/4, k+3/4)
+    p = t / per
+    k = math.floor(p + 0.25)
+    if p + 0.25 - k < 0.5:
+        t_end = (k + 0.25) * per
+        vb = speed
+    else:
+        t_end = (k + 0.75) * per
+        vb = -speed
+    zb = plate_z(t, P, I)
+    for _ in range(10000000):
         zt = z + (vz - 0.5 * g * s) * s
         vzt = vz - g * s
-        if zt - r > a and vzt > 0.0:   # left the plate's reach upwards: wait for the way down
-            s = s + fall_time(zt - r - a, vzt, g)
-            t = t0 + s
-            continue
-        # current linear segment of the plate: [t, t_end)
-        p = t / per
-        k = math.floor(p)
-        ph = p - k
-        if ph < 0.25:
-            t_end = (k + 0.25) * per
-        elif ph < 0.75:
-            t_end = (k + 0.75) * per
-        else:
-            t_end = (k + 1.25) * per
-        zb = plate_z(t, P, I)
-        vb = plate_v(t, P, I)
         h0 = zt - r - zb
         u = vzt - vb
-        # h(s') = h0 + u s' - g s'^2/2: the downward root (larger one)
+        # h(s') = h0 + u s' - g s'^2/2 on this segment: the downward (larger) root
         if h0 <= 0.0 and u < 0.0:
             return t
         sc = fall_time(h0, u, g)
@@ -322,8 +371,26 @@ def plate_time_lin(z, vz, t, P, I):
             return t
         if t + sc <= t_end:
             return t + sc
-        s = t_end - t0
+        # next segment: the plate turns at +-a
         t = t_end
+        s = t - t0
+        zb = a if vb > 0.0 else -a
+        vb = -vb
+        t_end = t_end + 0.5 * per
+        zt = z + (vz - 0.5 * g * s) * s
+        vzt = vz - g * s
+        if zt - r > a and vzt > 0.0:   # left the plate's reach upwards: wait for the way down
+            s = s + fall_time(zt - r - a, vzt, g)
+            t = t0 + s
+            p = t / per
+            k = math.floor(p + 0.25)
+            if p + 0.25 - k < 0.5:
+                t_end = (k + 0.25) * per
+                vb = speed
+            else:
+                t_end = (k + 0.75) * per
+                vb = -speed
+            zb = plate_z(t, P, I)
     return INF
 
 
@@ -669,36 +736,14 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
                 continue
             advance(i, t, pos, vel, tp, P)
             advance(j, t, pos, vel, tp, P)
-            nx = pos[i, 0] - pos[j, 0]
-            ny = pos[i, 1] - pos[j, 1]
-            nz = pos[i, 2] - pos[j, 2]
-            if periodic:
-                nx -= L * round(nx / L)
-                ny -= L * round(ny / L)
-                nz -= L * round(nz / L)
-            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-            nx /= nn
-            ny /= nn
-            nz /= nn
-            vn = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
-                  + (vel[i, 2] - vel[j, 2]) * nz)
             e = ep
             if e < 1.0 and (t - tlast[i] < tc or t - tlast[j] < tc):
                 e = 1.0                                # TC guard against inelastic collapse
                 C[C_GUARD_TC] += 1
-            q = 0.5 * (1.0 + e) * vn
-            vzi0 = vel[i, 2]
-            vzj0 = vel[j, 2]
-            vel[i, 0] -= q * nx
-            vel[i, 1] -= q * ny
-            vel[i, 2] -= q * nz
-            vel[j, 0] += q * nx
-            vel[j, 1] += q * ny
-            vel[j, 2] += q * nz
+            dE, qz = collide_pair(i, j, e, pos, vel, L, periodic)
             if budget:
-                acc[1] += 0.25 * (1.0 - e * e) * vn * vn                    # q_pp
-                acc[3] += 0.5 * (vzi0 * vzi0 + vzj0 * vzj0                   # q_z, eq. (7)
-                                 - vel[i, 2] * vel[i, 2] - vel[j, 2] * vel[j, 2])
+                acc[1] += dE
+                acc[3] += qz
                 acc[4] += 1.0
             ncoll[i] += 1
             ncoll[j] += 1
@@ -760,9 +805,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             if e < 1.0 and t - tlast[i] < tc:
                 e = 1.0
                 C[C_GUARD_TC] += 1
-            vel[i, ax] = -e * v0
+            vel[i, ax] = collide_wall(v0, e)
             if budget:
-                acc[2] += 0.5 * (1.0 - e * e) * v0 * v0
+                acc[2] += 0.5 * (v0 * v0 - vel[i, ax] * vel[i, ax])
             if plate_n[i] == ncoll[i]:
                 plate_n[i] += 1                        # v_z unchanged: plate time still valid
             ncoll[i] += 1
@@ -778,10 +823,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             pos[i, 2] = zb + P[P_R]                    # remove round-off: contact exactly
             vb = plate_v(t, P, I)
             v0 = vel[i, 2]
-            v1 = 2.0 * vb - v0                          # elastic in the plate frame
-            if v1 - vb < P[P_VSTICK]:
-                v1 = vb + P[P_VSTICK]                   # sticking guard (counted)
-                C[C_GUARD_STICK] += 1
+            v1 = collide_plate(v0, vb, P[P_VSTICK])
+            if v1 != 2.0 * vb - v0:
+                C[C_GUARD_STICK] += 1                   # sticking guard acted
             vel[i, 2] = v1
             if budget:
                 acc[0] += 0.5 * (v1 * v1 - v0 * v0)

@@ -1,0 +1,340 @@
+"""Engine: collision rules, event prediction against brute force, conservation, invariants."""
+import math
+
+import numpy as np
+import pytest
+
+from granular import engine as E
+from granular import run as R
+from granular.params import Diagnostics, ParameterError, Physics, RunControl, build
+
+rng = np.random.default_rng(12345)
+
+
+# ---------------------------------------------------------------- collision rules
+@pytest.mark.parametrize("e", [0.0, 0.3, 0.9, 1.0])
+def test_pair_rule_momentum_and_energy(e):
+    for _ in range(200):
+        pos = np.zeros((2, 3))
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        pos[0] = n * 0.5            # contact at distance 1 (r = 0.5)
+        vel = rng.normal(size=(2, 3))
+        v0 = vel.copy()
+        vn = (v0[0] - v0[1]) @ n
+        dE, qz = E.collide_pair(0, 1, e, pos, vel, 1.0, False)
+        assert np.allclose(vel.sum(0), v0.sum(0), rtol=0, atol=1e-14)
+        ke0 = 0.5 * (v0 ** 2).sum()
+        ke1 = 0.5 * (vel ** 2).sum()
+        assert ke0 - ke1 == pytest.approx(0.25 * (1 - e * e) * vn * vn, abs=1e-13)
+        assert dE == pytest.approx(0.25 * (1 - e * e) * vn * vn, rel=1e-13, abs=1e-15)
+        assert qz == pytest.approx(0.5 * ((v0[:, 2] ** 2).sum() - (vel[:, 2] ** 2).sum()), abs=1e-14)
+        # normal relative velocity reversed and scaled by e; tangential part unchanged
+        vn1 = (vel[0] - vel[1]) @ n
+        assert vn1 == pytest.approx(-e * vn, abs=1e-13)
+        t0 = (v0[0] - v0[1]) - vn * n
+        t1 = (vel[0] - vel[1]) - vn1 * n
+        assert np.allclose(t0, t1, atol=1e-13)
+
+
+def test_pair_rule_periodic_image():
+    pos = np.array([[0.02, 0.5, 0.5], [0.98, 0.5, 0.5]])   # touching through the x face (r=0.02)
+    vel = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    E.collide_pair(0, 1, 1.0, pos, vel, 1.0, True)
+    assert vel[0, 0] == pytest.approx(1.0) and vel[1, 0] == pytest.approx(-1.0)
+
+
+def test_wall_and_plate_rules():
+    assert E.collide_wall(-2.0, 0.5) == 1.0
+    assert E.collide_wall(3.0, 0.0) == 0.0
+    # plate frame: the relative velocity reverses
+    for vz, vb in [(-1.0, 0.3), (-0.2, -0.1), (0.5, 0.7)]:
+        v1 = E.collide_plate(vz, vb, 0.0)
+        assert v1 - vb == pytest.approx(-(vz - vb))
+    # sticking guard: a separation slower than v_stick is raised to it
+    assert E.collide_plate(0.3 - 1e-9, 0.3, 1e-6) == pytest.approx(0.3 + 1e-6)
+
+
+# ---------------------------------------------------------------- event prediction
+def _P(drive, a=1e-3, f=72.648, r=1.18e-3, g=9.81):
+    P = np.zeros(E.NP)
+    I = np.zeros(E.NI, dtype=np.int64)
+    P[E.P_R], P[E.P_G], P[E.P_A], P[E.P_OMEGA] = r, g, a, 2 * math.pi * f
+    I[E.I_DRIVE] = E.DRIVE_CODES[drive]
+    return P, I
+
+
+def _plate_z(t, P, I):
+    """Independent (vectorised) plate position: a sin(wt), or the symmetric triangle."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    a, w = P[E.P_A], P[E.P_OMEGA]
+    if I[E.I_DRIVE] == E.DRIVE_SINE:
+        return a * np.sin(w * t)
+    if I[E.I_DRIVE] == E.DRIVE_TRIANGLE:
+        # triangle wave with z(0) = 0 rising, period 2 pi / w, peak a at a quarter period
+        return a * (2.0 / math.pi) * np.arcsin(np.sin(w * t))
+    return np.zeros_like(t)
+
+
+def _h(t, z, vz, t0, P, I):
+    s = np.atleast_1d(t) - t0
+    zt = z + vz * s - 0.5 * P[E.P_G] * s * s
+    return zt - P[E.P_R] - _plate_z(t, P, I)
+
+
+def _brute_first_contact(z, vz, t0, P, I, t_hi, n=400001):
+    """First time h < 0 on a fine grid, then bisection: the reference for the plate root."""
+    t = np.linspace(t0, t_hi, n)
+    h = _h(t, z, vz, t0, P, I)
+    k = np.argmax(h[1:] < 0) + 1
+    if h[k] >= 0:
+        return math.inf
+    lo, hi = t[k - 1], t[k]
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _h(mid, z, vz, t0, P, I)[0] < 0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@pytest.mark.parametrize("drive,f", [("sine", 72.648), ("sine", 30.0), ("sine", 2000.0),
+                                     ("triangle", 30.0), ("triangle", 500.0), ("static", 1.0)])
+def test_plate_time_against_brute_force(drive, f):
+    a = 1e-3 if drive != "static" else 0.0
+    P, I = _P(drive, a=a, f=f)
+    r = P[E.P_R]
+    for _ in range(40):
+        t0 = rng.uniform(0, 1)
+        z = r + rng.uniform(1.2 * a, 2e-2)
+        vz = rng.uniform(-1, 1)
+        if drive == "sine":
+            tp, _ = E.plate_time_sine(z, vz, t0, P)
+        else:
+            tp = E.plate_time_lin(z, vz, t0, P, I)
+        s_fall = (vz + math.sqrt(vz * vz + 2 * P[E.P_G] * (z - r + a))) / P[E.P_G]
+        ref = _brute_first_contact(z, vz, t0, P, I, t0 + s_fall + 1e-6)
+        assert tp == pytest.approx(ref, abs=1e-9), (z, vz, t0)
+
+
+def _grazing_state(P, I, t_touch, gap, s):
+    """A particle whose parabola touches the sine plate tangentially at t_touch, missing it by
+    ``gap`` there (gap < 0: dips below by |gap|). Returns (z, vz, t0) at t0 = t_touch - s."""
+    w = P[E.P_OMEGA]
+    a = P[E.P_A]
+    g = P[E.P_G]
+    zb = a * math.sin(w * t_touch)
+    vb = a * w * math.cos(w * t_touch)
+    z = P[E.P_R] + zb + gap - vb * s - 0.5 * g * s * s   # run the parabola back by s
+    vz = vb + g * s
+    return z, vz, t_touch - s
+
+
+@pytest.mark.parametrize("f", [72.648, 500.0, 5000.0])
+def test_sine_plate_never_misses_grazing_contacts(f):
+    P, I = _P("sine", f=f)
+    w = P[E.P_OMEGA]
+    a = P[E.P_A]
+    g = P[E.P_G]
+    per = 2 * math.pi / w
+    n_checked = 0
+    for _ in range(400):
+        # a tangency is a local minimum of the gap only where the plate falls away faster than
+        # g: a w^2 sin(w t) > g
+        t_touch = rng.uniform(1, 2)
+        if a * w * w * math.sin(w * t_touch) <= g * 1.05:
+            continue
+        s = rng.uniform(0.05, 0.5) * per
+        for gap in (-1e-9, -1e-12, 1e-12, 1e-9):
+            z, vz, t0 = _grazing_state(P, I, t_touch, gap, s)
+            tt = np.linspace(t0, t_touch + 0.5 * per, 40001)
+            hh = _h(tt, z, vz, t0, P, I)
+            if hh[0] <= 0 or (hh[tt < t_touch - 0.02 * per] <= 1e-8).any():
+                continue            # not a clean grazing approach from above
+            n_checked += 1
+            tp, _ = E.plate_time_sine(z, vz, t0, P)
+            # 1) what it returns is a contact: h ~ 0 there
+            assert abs(_h(tp, z, vz, t0, P, I)[0]) < 1e-12
+            # 2) no earlier contact: h > 0 on a fine grid before tp
+            before = tt[(tt > t0) & (tt < tp)]
+            if before.size:
+                assert _h(before, z, vz, t0, P, I).min() > -1e-12, (f, gap)
+            # 3) a dip below the plate is found near the tangency, never stepped over
+            if gap < 0:
+                assert tp <= t_touch + 1e-3 * per
+    assert n_checked > 20
+
+
+def test_sine_plate_no_redetection_after_bounce():
+    P, I = _P("sine", f=2000.0)
+    for _ in range(200):
+        t = rng.uniform(0, 1)
+        zb = E.plate_z(t, P, I)
+        vb = E.plate_v(t, P, I)
+        v_in = vb - rng.uniform(1e-6, 1.0)            # approaching in the plate frame
+        v_out = E.collide_plate(v_in, vb, 1e-6)
+        z = zb + P[E.P_R]
+        tp, _ = E.plate_time_sine(z, v_out, t, P)
+        assert tp > t
+        assert abs(_h(tp, z, v_out, t, P, I)[0]) < 1e-12
+        tt = np.linspace(t, tp, 5001)[1:-1]
+        assert _h(tt, z, v_out, t, P, I).min() > -1e-12
+
+
+def test_triangle_plate_turning_points():
+    P, I = _P("triangle", f=30.0)
+    per = 1 / 30.0
+    for k in range(20):
+        for ph in (0.25, 0.75):                    # top and bottom turning points
+            t_turn = (k + ph) * per
+            # a particle released just above the plate just before the turning point
+            for vz in (-1e-4, 0.0, 1e-4, -0.5):
+                t0 = t_turn - 1e-6
+                z = E.plate_z(t0, P, I) + P[E.P_R] + 1e-7
+                tp = E.plate_time_lin(z, vz, t0, P, I)
+                ref = _brute_first_contact(z, vz, t0, P, I, t0 + 0.2, n=400001)
+                assert tp == pytest.approx(ref, abs=2e-9)
+
+
+def test_pair_time_against_time_stepping():
+    P = np.zeros(E.NP)
+    P[E.P_R], P[E.P_G] = 0.5e-3, 9.81
+    hits = 0
+    for _ in range(300):
+        pos = rng.uniform(0, 5e-3, size=(2, 3))
+        if np.linalg.norm(pos[0] - pos[1]) <= 1e-3:
+            continue
+        vel = rng.normal(0, 0.1, size=(2, 3))
+        tp = np.array([0.0, rng.uniform(-1e-3, 0)])        # different particle clocks
+        t = 0.0
+        tc = E.pair_time(0, 1, t, 0.0, 0.0, 0.0, pos, vel, tp, P)
+        ts = np.linspace(0, 0.2, 200001)
+
+        def traj(i, s):
+            d = s - tp[i]
+            x = pos[i][:, None] + vel[i][:, None] * d
+            x[2] -= 0.5 * P[E.P_G] * d * d
+            return x
+        dist = np.linalg.norm(traj(0, ts) - traj(1, ts), axis=0)
+        k = np.argmax(dist < 1e-3)
+        if dist[k] < 1e-3:
+            hits += 1
+            assert tc == pytest.approx(ts[k], abs=2e-6)
+        else:
+            assert tc == math.inf or tc > 0.2
+    assert hits > 10
+
+
+# ---------------------------------------------------------------- whole runs
+def _state_check(st, ph):
+    """Invariants at a sampling time: no overlap beyond round-off, nobody outside the box."""
+    E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    p = st.pos
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    assert d.min() > 2 * ph.r_p * (1 - 1e-9)
+    assert p[:, 0].min() >= ph.r_p * (1 - 1e-9) and p[:, 0].max() <= ph.L - ph.r_p * (1 - 1e-9)
+    assert p[:, 1].min() >= ph.r_p * (1 - 1e-9) and p[:, 1].max() <= ph.L - ph.r_p * (1 - 1e-9)
+    zb = np.array([E.plate_z(st.now, st.P, st.I)])
+    assert (p[:, 2] - ph.r_p - zb).min() > -1e-12
+
+
+@pytest.mark.parametrize("drive,e_w", [("sine", 1.0), ("triangle", 0.9)])
+def test_invariants_driven(drive, e_w):
+    ph = Physics(N=60, drive=drive, e_p=0.8, e_w=e_w, f=50.0)
+    st = R.make_state(ph, RunControl(dt_sample=2e-3, seed=3), Diagnostics())
+    for _ in range(40):
+        R.advance_samples(st, 25)
+        _state_check(st, ph)
+        R.rebase(st, ph)
+    assert st.C[E.C_PP] > 1000 and st.C[E.C_PLATE_FIX] == 0
+
+
+def test_elastic_static_energy_conservation_and_isotropy():
+    # dilute: scale height T/g ~ 3 cm, solid fraction ~ 0.005 at the bottom
+    ph = Physics(N=60, r_p=1e-3, L=3e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
+    ctrl = RunControl(t_warmup=0.5, t_sample=60.0, dt_sample=2e-3, seed=7, T0=0.3)
+    ds = R.simulate(ph, ctrl, Diagnostics(profiles=True, dz=5e-3, z_max=0.15))
+    assert ds.attrs["n_collisions"] > 1e5
+    assert ds.attrs["n_guard"] == 0
+    e_tot = 60 * 0.3 * 2.5                         # 3/2 T kinetic + T potential per particle
+    assert abs(float(ds.dEdt)) * 60.0 / e_tot < 1e-10       # relative drift
+    T = [float(ds[k]) for k in ("T_x_mean", "T_y_mean", "T_z_mean")]
+    Te = [float(ds[k + "_err"]) for k in ("T_x_mean", "T_y_mean", "T_z_mean")]
+    Tm = np.mean(T)
+    for x, e in zip(T, Te):
+        assert abs(x - Tm) < 4 * e + 1e-12
+    # profile flat in T; density barometric n ~ exp(-g z / T) where the gas is dilute
+    z = ds.z.values
+    ok = (ds.counts.values > 2000) & (z > 5e-3)
+    assert ok.sum() > 5
+    Tz = ds.T_z.values[ok]
+    assert np.all(np.abs(Tz - Tm) < 5 * ds.T_z_err.values[ok] + 0.02 * Tm)
+    slope = np.polyfit(z[ok], np.log(ds.n.values[ok]), 1, w=1 / (ds.n_err.values[ok] / ds.n.values[ok]))[0]
+    assert slope == pytest.approx(-ph.g / Tm, rel=0.05)
+
+
+def test_elastic_energy_drift_series():
+    ph = Physics(N=50, r_p=1e-3, L=1.5e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
+    st = R.make_state(ph, RunControl(dt_sample=1e-2, seed=11, T0=0.05), Diagnostics(profiles=False))
+    S, _, _, _ = R.advance_samples(st, 2000)
+    etot = S[:, E.S_ETOT]
+    assert st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE] > 1e5
+    assert np.abs(etot / etot[0] - 1).max() < 1e-10
+
+
+def test_budget_closes_in_driven_steady_state():
+    ph = Physics(N=50, e_p=0.9, e_w=0.9)
+    ctrl = RunControl(t_warmup=10, t_sample=60, dt_sample=2e-3, seed=5)
+    ds = R.simulate(ph, ctrl, Diagnostics(profiles=False))
+    # exact bookkeeping: gains - losses = change of total energy, to round-off
+    assert abs(ds.attrs["budget_residual_rel"]) < 1e-10
+    # steady state: Q_in = Q_pp + Q_w within errors
+    assert abs(ds.attrs["budget_imbalance_sigma"]) < 4
+    assert float(ds.Q_in) > 0 and float(ds.Q_w) > 0 and float(ds.Q_pp) > 0
+
+
+def test_determinism_same_seed_same_output():
+    ph = Physics(N=30)
+    ctrl = RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=99)
+    a = R.simulate(ph, ctrl, Diagnostics(hist=True))
+    b = R.simulate(ph, ctrl, Diagnostics(hist=True))
+    for k in a.data_vars:
+        if not k.startswith("trace_cpu"):
+            np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
+    assert a.attrs["n_events"] == b.attrs["n_events"]
+    c = R.simulate(ph, RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=100), Diagnostics())
+    assert float(c.theta) != float(a.theta)
+
+
+def test_cell_layout_does_not_change_trajectories():
+    """Cells are bookkeeping only: over a short time, trajectories agree to round-off."""
+    ph = Physics(N=80, e_p=0.9)
+    out = []
+    for w in (2.4e-3, 8e-3, ph.L):
+        st = R.make_state(ph, RunControl(dt_sample=1e-4, seed=4, cell_width=w), Diagnostics(profiles=False))
+        R.advance_samples(st, 20)
+        E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+        out.append((st.pos.copy(), int(st.C[E.C_PP])))
+    assert out[0][1] > 20
+    for p, n in out[1:]:
+        assert n == out[0][1]
+        np.testing.assert_allclose(p, out[0][0], atol=1e-9)
+
+
+@pytest.mark.parametrize("bad,name", [
+    (dict(e_p=1.2), "e_p"), (dict(e_w=-0.1), "e_w"), (dict(r_p=0.02), "r_p"), (dict(a=-1e-3), "a"),
+    (dict(f=0.0), "f"), (dict(N=0), "N"), (dict(drive="square"), "drive"), (dict(N="many"), "N"),
+    (dict(L=0.01, r_p=0.001, N=10**6, boundary="periodic", g=0.0, drive="static", a=0.0), "N"),
+])
+def test_bad_input_names_the_parameter(bad, name):
+    with pytest.raises(ParameterError) as exc:
+        build(bad, {}, {})
+    assert exc.value.name == name and name in str(exc.value)
+
+
+def test_unknown_key_rejected():
+    with pytest.raises(ParameterError) as exc:
+        build({"e_pp": 0.9}, {}, {})
+    assert exc.value.name == "e_pp"

@@ -182,6 +182,20 @@ def test_sine_plate_no_redetection_after_bounce():
         assert _h(tt, z, v_out, t, P, I).min() > -1e-12
 
 
+@pytest.mark.parametrize("t_abs", [10.0, 1e3, 1e5])
+def test_sine_plate_root_at_large_times_converges(t_abs):
+    """Far from t = 0 a time step can drop below the resolution of t: the search must stop
+    there (it once spun to its iteration cap), and still return the contact."""
+    P, I = _P("sine")
+    for _ in range(50):
+        t0 = t_abs + rng.uniform(0, 1)
+        z = P[E.P_R] + rng.uniform(1.5e-3, 2e-2)
+        vz = rng.uniform(-1, 1)
+        tp, it = E.plate_time_sine(z, vz, t0, P)
+        assert it < 500
+        assert abs(_h(tp, z, vz, t0, P, I)[0]) < 1e-9 * max(1.0, t_abs / 10)
+
+
 def test_triangle_plate_turning_points():
     P, I = _P("triangle", f=30.0)
     per = 1 / 30.0

@@ -12,9 +12,13 @@ State (N particles, each with its own clock)
     plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i]
 
 Event calendar (one event per slot; slots 0..N-1 are the particles, slot N is the sampler)
-    ev_t[s], ev_type[s], ev_partner[s], ev_pcount[s]
-                           time, kind, partner (particle, wall or cell face) and the partner's
-                           ncoll when the pair event was predicted
+    coll_t[i], ev_type[i], ev_partner[i], ev_pcount[i]
+                           i's next collision: time, kind, partner (particle or wall) and the
+                           partner's ncoll when the pair event was predicted
+    cross_t[i], cross_face[i]
+                           i's next cell crossing (kept apart, so a crossing rescans only the
+                           9 cells that became adjacent, not all 27)
+    ev_t[s]                the slot's next event time, min(coll_t, cross_t) for a particle
     tree[1..2M-1]          a tournament tree over the M >= N+1 slots: tree[1] is the next event
 
 Free flight is a parabola under gravity g along -z; the relative motion of a pair is linear,
@@ -321,11 +325,13 @@ def plate_time_sine(z, vz, t, P):
             return t, it
         hh = h if h > 0.0 else 0.0
         step = (hp + math.sqrt(hp * hp + 2.0 * M * hh)) / M
-        if step <= 0.0:
-            if hp < 0.0:          # below the plate while approaching: contact now
+        t_new = t + step
+        if t_new <= t:
+            # the step is below the resolution of t: the contact is here, to round-off
+            if hp < 0.0:
                 return t, it
-            step = 1e-9 / w        # h = 0, h' = 0 exactly: move on a hair (counted by caller)
-        t = t + step
+            t_new = t + (abs(t) + 1e-300) * 4.5e-16   # h = 0, h' >= 0: move on by ~2 ulp
+        t = t_new
     return t, it
 
 
@@ -400,14 +406,59 @@ def cell_index(cx, cy, cz, I):
 
 
 @njit(cache=True)
-def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-            cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
-    """Schedule particle i's next event; reschedule neighbours that now meet i first."""
+def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
+    """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
+    best = INF
+    face = -1
+    if vx > 0.0 and (periodic or cx < ncx - 1):
+        tt = t + max(((cx + 1) * wx - x) / vx, 0.0)
+        if tt < best:
+            best, face = tt, 1
+    elif vx < 0.0 and (periodic or cx > 0):
+        tt = t + max((cx * wx - x) / vx, 0.0)
+        if tt < best:
+            best, face = tt, 0
+    if vy > 0.0 and (periodic or cy < ncx - 1):
+        tt = t + max(((cy + 1) * wx - y) / vy, 0.0)
+        if tt < best:
+            best, face = tt, 3
+    elif vy < 0.0 and (periodic or cy > 0):
+        tt = t + max((cy * wx - y) / vy, 0.0)
+        if tt < best:
+            best, face = tt, 2
+    zlo = zbase + cz * wz
+    if periodic or cz < ncz - 1:
+        tt = t + rise_time(max(zlo + wz - z, 0.0), vz, g)
+        if tt < best:
+            best, face = tt, 5
+    if periodic:
+        if vz < 0.0:
+            tt = t + max((zlo - z) / vz, 0.0)
+            if tt < best:
+                best, face = tt, 4
+    elif cz > 0:
+        tt = t + fall_time(z - zlo, vz, g)
+        if tt < best:
+            best, face = tt, 4
+    return best, face
+
+
+@njit(cache=True)
+def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+            ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+    """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
+
+    face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
+    face >= 0: i just entered a new cell through that face; its course is unchanged, so its
+    walls, plate and known pairs stand and only the 9 cells that became adjacent are scanned.
+    Either way a neighbour j that now meets i before its own scheduled collision is rescheduled
+    with i (Rapaport), so no collision is ever missed."""
     g = P[P_G]
     L = P[P_L]
     r = P[P_R]
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
+    M = I[I_M]
     periodic = I[I_PERIODIC] == 1
     di = t - tp[i]
     x = pos[i, 0] + vel[i, 0] * di
@@ -420,79 +471,64 @@ def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tre
     cx = c % ncx
     cy = (c // ncx) % ncx
     cz = c // (ncx * ncx)
+    cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
+                                              P[P_ZBASE], g, ncx, ncz, periodic)
+    dx0, dx1, dy0, dy1, dz0, dz1 = -1, 1, -1, 1, -1, 1
+    if face >= 0:
+        best = coll_t[i]
+        btype = ev_type[i]
+        bpart = ev_partner[i]
+        bcount = ev_pcount[i]
+        if face == 0:
+            dx1 = -1
+        elif face == 1:
+            dx0 = 1
+        elif face == 2:
+            dy1 = -1
+        elif face == 3:
+            dy0 = 1
+        elif face == 4:
+            dz1 = -1
+        else:
+            dz0 = 1
+    else:
+        best = INF
+        btype = EV_NONE
+        bpart = -1
+        bcount = 0
+        if not periodic:
+            # -- side walls at x, y = r_p and L - r_p --
+            if vx < 0.0:
+                tt = t + max((r - x) / vx, 0.0)
+                if tt < best:
+                    best, btype, bpart = tt, EV_WALL, 0
+            elif vx > 0.0:
+                tt = t + max((L - r - x) / vx, 0.0)
+                if tt < best:
+                    best, btype, bpart = tt, EV_WALL, 1
+            if vy < 0.0:
+                tt = t + max((r - y) / vy, 0.0)
+                if tt < best:
+                    best, btype, bpart = tt, EV_WALL, 2
+            elif vy > 0.0:
+                tt = t + max((L - r - y) / vy, 0.0)
+                if tt < best:
+                    best, btype, bpart = tt, EV_WALL, 3
+            # -- the plate (cached while v_z is unchanged) --
+            if plate_n[i] != ncoll[i] or plate_t[i] < t:
+                if I[I_DRIVE] == DRIVE_SINE:
+                    tt, nit = plate_time_sine(z, vz, t, P)
+                    C[C_PLATE_ITER] += nit
+                else:
+                    tt = plate_time_lin(z, vz, t, P, I)
+                plate_t[i] = tt
+                plate_n[i] = ncoll[i]
+            if plate_t[i] < best:
+                best, btype, bpart = plate_t[i], EV_PLATE, 0
 
-    best = INF
-    btype = EV_NONE
-    bpart = -1
-    bcount = 0
-
-    # -- cell faces (x: 0/1, y: 2/3, z: 4/5 for lower/upper) --
-    wx = P[P_WX]
-    wz = P[P_WZ]
-    if vx > 0.0 and (periodic or cx < ncx - 1):
-        tt = t + max(((cx + 1) * wx - x) / vx, 0.0)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 1
-    elif vx < 0.0 and (periodic or cx > 0):
-        tt = t + max((cx * wx - x) / vx, 0.0)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 0
-    if vy > 0.0 and (periodic or cy < ncx - 1):
-        tt = t + max(((cy + 1) * wx - y) / vy, 0.0)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 3
-    elif vy < 0.0 and (periodic or cy > 0):
-        tt = t + max((cy * wx - y) / vy, 0.0)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 2
-    zlo = P[P_ZBASE] + cz * wz
-    if periodic or cz < ncz - 1:
-        tt = t + rise_time(max(zlo + wz - z, 0.0), vz, g)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 5
-    if periodic:
-        if vz < 0.0:
-            tt = t + max((zlo - z) / vz, 0.0)
-            if tt < best:
-                best, btype, bpart = tt, EV_CELL, 4
-    elif cz > 0:
-        tt = t + fall_time(z - zlo, vz, g)
-        if tt < best:
-            best, btype, bpart = tt, EV_CELL, 4
-
-    if not periodic:
-        # -- side walls at x, y = r_p and L - r_p --
-        if vx < 0.0:
-            tt = t + max((r - x) / vx, 0.0)
-            if tt < best:
-                best, btype, bpart = tt, EV_WALL, 0
-        elif vx > 0.0:
-            tt = t + max((L - r - x) / vx, 0.0)
-            if tt < best:
-                best, btype, bpart = tt, EV_WALL, 1
-        if vy < 0.0:
-            tt = t + max((r - y) / vy, 0.0)
-            if tt < best:
-                best, btype, bpart = tt, EV_WALL, 2
-        elif vy > 0.0:
-            tt = t + max((L - r - y) / vy, 0.0)
-            if tt < best:
-                best, btype, bpart = tt, EV_WALL, 3
-        # -- the plate (cached until the particle next collides) --
-        if plate_n[i] != ncoll[i] or plate_t[i] < t:
-            if I[I_DRIVE] == DRIVE_SINE:
-                tt, nit = plate_time_sine(z, vz, t, P)
-                C[C_PLATE_ITER] += nit
-            else:
-                tt = plate_time_lin(z, vz, t, P, I)
-            plate_t[i] = tt
-            plate_n[i] = ncoll[i]
-        if plate_t[i] < best:
-            best, btype, bpart = plate_t[i], EV_PLATE, 0
-
-    # -- pairs in the 27 neighbouring cells --
+    # -- pairs in the neighbouring cells --
     sig2 = 4.0 * r * r
-    for dzc in range(-1, 2):
+    for dzc in range(dz0, dz1 + 1):
         kz = cz + dzc
         shz = 0.0
         if periodic:
@@ -504,7 +540,7 @@ def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tre
                 shz = -L
         elif kz < 0 or kz >= ncz:
             continue
-        for dyc in range(-1, 2):
+        for dyc in range(dy0, dy1 + 1):
             ky = cy + dyc
             shy = 0.0
             if periodic:
@@ -516,7 +552,7 @@ def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tre
                     shy = -L
             elif ky < 0 or ky >= ncx:
                 continue
-            for dxc in range(-1, 2):
+            for dxc in range(dx0, dx1 + 1):
                 kx = cx + dxc
                 shx = 0.0
                 if periodic:
@@ -535,14 +571,13 @@ def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tre
                         dj = t - tp[j]
                         ux = vx - vel[j, 0]
                         uy = vy - vel[j, 1]
-                        vzj = vel[j, 2] - g * dj
-                        uz = vz - vzj
+                        uz = vz - (vel[j, 2] - g * dj)
                         rx = x - (pos[j, 0] + vel[j, 0] * dj) + shx
                         ry = y - (pos[j, 1] + vel[j, 1] * dj) + shy
                         rz = z - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz
                         bb = rx * ux + ry * uy + rz * uz
-                        tt = INF
                         if bb < 0.0:
+                            tt = INF
                             cc = rx * rx + ry * ry + rz * rz - sig2
                             if cc <= 0.0:
                                 tt = t
@@ -551,22 +586,24 @@ def predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tre
                                 disc = bb * bb - u2 * cc
                                 if disc >= 0.0:
                                     tt = t + cc / (-bb + math.sqrt(disc))
-                        if tt < INF:
-                            if tt < best:
-                                best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
-                            if tt < ev_t[j]:       # j meets i before its own next event
-                                ev_t[j] = tt
-                                ev_type[j] = EV_PAIR
-                                ev_partner[j] = i
-                                ev_pcount[j] = ncoll[i]
-                                tree_update(j, ev_t, tree, I[I_M])
+                            if tt < INF:
+                                if tt < best:
+                                    best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
+                                if tt < coll_t[j]:     # j meets i before its own collision
+                                    coll_t[j] = tt
+                                    ev_type[j] = EV_PAIR
+                                    ev_partner[j] = i
+                                    ev_pcount[j] = ncoll[i]
+                                    ev_t[j] = min(tt, cross_t[j])
+                                    tree_update(j, ev_t, tree, M)
                     j = cell_next[j]
 
-    ev_t[i] = best
+    coll_t[i] = best
     ev_type[i] = btype
     ev_partner[i] = bpart
     ev_pcount[i] = bcount
-    tree_update(i, ev_t, tree, I[I_M])
+    ev_t[i] = min(best, cross_t[i])
+    tree_update(i, ev_t, tree, M)
 
 
 # =============================================================================================
@@ -696,9 +733,9 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
 # the event loop
 # =============================================================================================
 @njit(cache=True)
-def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner, ev_pcount,
-               tree, cell_of, cell_head, cell_next, cell_prev, plate_t, plate_n, P, I, C,
-               S, acc, prof, hist):
+def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
+               ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, cell_prev, plate_t,
+               plate_n, P, I, C, S, acc, prof, hist):
     """Process events until n_samples more samples have been taken; returns the time."""
     N = I[I_N]
     M = I[I_M]
@@ -726,13 +763,13 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             tree_update(N, ev_t, tree, M)
             continue
         i = s
-        typ = ev_type[i]
+        typ = EV_CELL if cross_t[i] <= coll_t[i] and cross_t[i] < INF else ev_type[i]
         if typ == EV_PAIR:                             # ---- pair collision
             j = ev_partner[i]
             if ncoll[j] != ev_pcount[i]:
                 C[C_INVALID] += 1
-                predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                        cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+                predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                        ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
                 continue
             advance(i, t, pos, vel, tp, P)
             advance(j, t, pos, vel, tp, P)
@@ -750,12 +787,12 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             tlast[i] = t
             tlast[j] = t
             C[C_PP] += 1
-            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
-            predict(j, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(j, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         elif typ == EV_CELL:                           # ---- cell crossing
-            face = ev_partner[i]
+            face = cross_face[i]
             c = cell_of[i]
             cx = c % ncx
             cy = (c // ncx) % ncx
@@ -795,8 +832,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             cell_remove(i, cell_of, cell_head, cell_next, cell_prev)
             cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev)
             C[C_CELL] += 1
-            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
+                    ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n,
+                    P, I, C)
         elif typ == EV_WALL:                           # ---- side wall
             advance(i, t, pos, vel, tp, P)
             ax = ev_partner[i] // 2                    # 0: x, 1: y
@@ -813,8 +851,8 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             ncoll[i] += 1
             tlast[i] = t
             C[C_WALL] += 1
-            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         elif typ == EV_PLATE:                          # ---- vibrating bottom
             advance(i, t, pos, vel, tp, P)
             zb = plate_z(t, P, I)
@@ -832,23 +870,27 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, ev_type, ev_partner,
             ncoll[i] += 1
             tlast[i] = t
             C[C_PLATE] += 1
-            predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                    cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         else:                                          # no event left for i (cannot happen
             ev_t[i] = INF                              # with gravity; safe for static gas)
+            coll_t[i] = INF
+            cross_t[i] = INF
             tree_update(i, ev_t, tree, M)
     return t
 
 
 @njit(cache=True)
-def predict_all(t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
     for i in range(I[I_N]):
         ev_t[i] = INF
+        coll_t[i] = INF
+        cross_t[i] = INF
     tree_build(ev_t, tree, I[I_M])
     for i in range(I[I_N]):
-        predict(i, t, pos, vel, tp, ncoll, ev_t, ev_type, ev_partner, ev_pcount, tree,
-                cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+        predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
+                ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
 
 
 @njit(cache=True)
@@ -858,7 +900,7 @@ def synchronise(t, pos, vel, tp, N, P):
 
 
 @njit(cache=True)
-def rebase(shift, tp, tlast, ev_t, plate_t, P):
+def rebase(shift, tp, tlast, ev_t, coll_t, cross_t, plate_t, P):
     """Subtract ``shift`` (a whole number of plate periods) from every clock, so that times, and
     with them the plate phase w t, keep full precision in long runs. Event order is unchanged."""
     for i in range(tp.shape[0]):
@@ -867,4 +909,6 @@ def rebase(shift, tp, tlast, ev_t, plate_t, P):
         plate_t[i] -= shift
     for s in range(ev_t.shape[0]):
         ev_t[s] -= shift
+        coll_t[s] -= shift
+        cross_t[s] -= shift
     P[P_T0S] -= shift

@@ -33,6 +33,9 @@ class State:
     tlast: np.ndarray
     ncoll: np.ndarray
     ev_t: np.ndarray
+    coll_t: np.ndarray
+    cross_t: np.ndarray
+    cross_face: np.ndarray
     ev_type: np.ndarray
     ev_partner: np.ndarray
     ev_pcount: np.ndarray
@@ -50,8 +53,8 @@ class State:
     t_offset: float = 0.0       # simulated time removed by rebasing
 
     def arrays(self):
-        return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.ev_type,
-                self.ev_partner, self.ev_pcount, self.tree, self.cell_of, self.cell_head,
+        return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.coll_t,
+                self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.cell_of, self.cell_head,
                 self.cell_next, self.cell_prev, self.plate_t, self.plate_n, self.P, self.I, self.C)
 
     @property
@@ -75,8 +78,8 @@ def default_T0(ph: Physics) -> float:
 
 def cell_width(ph: Physics, ctrl: RunControl) -> float:
     """Cell width: ``ctrl.cell_width`` if set, else one column over the whole bottom for a small
-    box (N <= 100: crossings would cost more than the pair checks they save; see
-    benchmarks/bench_engine.py), else one diameter. The physics does not depend on it."""
+    box (N <= 100: crossings would cost more than the pair checks they save; measured with
+    scripts/bench_engine.py), else one diameter. The physics does not depend on it."""
     if ctrl.cell_width > 0:
         return ctrl.cell_width
     if ph.boundary == "box" and ph.N <= 100:
@@ -167,6 +170,8 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
 
     st = State(pos=pos, vel=vel, tp=np.zeros(N), tlast=np.full(N, -np.inf),
                ncoll=np.zeros(N, dtype=np.int64), ev_t=np.full(M, np.inf),
+               coll_t=np.full(M, np.inf), cross_t=np.full(M, np.inf),
+               cross_face=np.full(M, -1, dtype=np.int64),
                ev_type=np.zeros(M, dtype=np.int64), ev_partner=np.full(M, -1, dtype=np.int64),
                ev_pcount=np.zeros(M, dtype=np.int64), tree=np.zeros(2 * M, dtype=np.int64),
                cell_of=np.full(N, -1, dtype=np.int64),
@@ -178,7 +183,8 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
         c = E.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
         E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev)
     st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
-    E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.ev_type, st.ev_partner,
+    E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t,
+                  st.cross_face, st.ev_type, st.ev_partner,
                   st.ev_pcount, st.tree, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
                   st.plate_n, st.P, st.I, st.C)
     return st
@@ -193,7 +199,7 @@ def rebase(st: State, ph: Physics):
     else:
         shift = math.floor(t)
     if shift > 0:
-        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.plate_t, st.P)
+        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.P)
         st.t_offset += shift
 
 
@@ -269,8 +275,9 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     # -- warm-up (discarded) --
     n_warm = int(math.ceil(ctrl.t_warmup / dt))
     done = 0
+    chunk = max(1, int(round(1.0 / dt)))             # rebase clocks every simulated second
     while done < n_warm:
-        n = min(n_warm - done, 200_000)
+        n = min(n_warm - done, chunk)
         advance_samples(st, n)
         rebase(st, ph)
         done += n

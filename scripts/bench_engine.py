@@ -1,0 +1,92 @@
+"""Engine benchmark: collisions per second on the paper's Fig. 1a scene and on the periodic
+elastic hard-sphere gas (the system other event-driven codes publish), and the cost per
+collision against N at fixed solid fraction.
+
+    python scripts/bench_engine.py --out results/benchmarks/engine.json [--quick]
+
+Reports rates (collisions / CPU second of the event loop, JIT excluded) and ratios, each the
+median of a few repeats; the machine is noisy, so single wall times are never quoted.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from granular import engine as E  # noqa: E402
+from granular import run as R  # noqa: E402
+from granular.params import Diagnostics, Physics, RunControl  # noqa: E402
+
+
+def _rate(st, n_samples, repeats):
+    """Median collisions/s and events/s over ``repeats`` stretches of ``n_samples`` samples."""
+    coll, ev, sim = [], [], []
+    for _ in range(repeats):
+        c0 = st.C.copy()
+        _, _, _, cpu = R.advance_samples(st, n_samples)
+        d = st.C - c0
+        ncol = d[E.C_PP] + d[E.C_WALL] + d[E.C_PLATE]
+        coll.append(ncol / cpu)
+        ev.append(d[E.C_EVENTS] / cpu)
+        sim.append(n_samples * st.P[E.P_DT] / cpu)
+    return statistics.median(coll), statistics.median(ev), statistics.median(sim)
+
+
+def fig1a(repeats, t_each):
+    ph = Physics()     # the Fig. 1a scene: sine, f = 72.648 Hz, a = 1 mm, N = 50, e_p = 0.9, e_w = 1
+    ctrl = RunControl(dt_sample=1e-3, seed=1)
+    st = R.make_state(ph, ctrl, Diagnostics(profiles=True, z_max=0.2, budget=True))
+    R.advance_samples(st, 10000)                  # warm-up: 10 s
+    R.rebase(st, ph)
+    c, e, s = _rate(st, int(t_each / 1e-3), repeats)
+    return {"collisions_per_s": c, "events_per_s": e, "sim_s_per_cpu_s": s}
+
+
+def periodic(N, phi, repeats, n_coll_target):
+    r = 0.5
+    L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
+    ph = Physics(N=N, r_p=r, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0, boundary="periodic")
+    # sample interval ~ 1/4 of the mean free time, so sampling costs little
+    chi = (1 - phi / 2) / (1 - phi) ** 3
+    n = N / L ** 3
+    omega = 4 * math.sqrt(math.pi) * n * (2 * r) ** 2 * chi      # Enskog rate at T = 1
+    dt = 4.0 / omega
+    st = R.make_state(ph, RunControl(dt_sample=dt, seed=1, T0=1.0), Diagnostics(profiles=False, budget=False))
+    R.advance_samples(st, max(5, int(2 * 3 / (omega * dt))))     # melt the lattice: ~3 coll/particle
+    n_samples = max(5, int(n_coll_target / (0.5 * N * omega * dt)))
+    c, e, _ = _rate(st, n_samples, repeats)
+    return {"N": N, "phi": phi, "collisions_per_s": c, "events_per_s": e,
+            "us_per_collision": 1e6 / c, "cells_per_side": int(st.I[E.I_NCX])}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", required=True)
+    p.add_argument("--quick", action="store_true", help="small sizes and few repeats (CI smoke run)")
+    a = p.parse_args(argv)
+    R.warm_jit()
+    reps = 2 if a.quick else 5
+    res = {"machine": platform.machine(), "python": platform.python_version(), "cpu_count": os.cpu_count()}
+    res["fig1a"] = fig1a(reps, 2.0 if a.quick else 20.0)
+    Ns = [64, 256, 1000] if a.quick else [64, 256, 1000, 4000, 10000]
+    res["scaling_phi0.1"] = [periodic(N, 0.1, reps, 2e4 if a.quick else 5e5) for N in Ns]
+    base = res["scaling_phi0.1"][0]["us_per_collision"]
+    for row in res["scaling_phi0.1"]:
+        row["cost_ratio_to_smallest"] = row["us_per_collision"] / base
+        row["log_ratio"] = math.log(row["N"]) / math.log(res["scaling_phi0.1"][0]["N"])
+    if not a.quick:
+        res["periodic_N32000"] = [periodic(32000, phi, reps, 1e6) for phi in (0.1, 0.3)]
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    with open(a.out, "w") as fh:
+        json.dump(res, fh, indent=2)
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -394,3 +394,16 @@ def test_jit_cache_two_processes_at_once(tmp_path):
     b = xr.open_dataset(tmp_path / "r1.nc")
     assert float(a.theta) == float(b.theta) and a.attrs["n_events"] == b.attrs["n_events"]
     assert any((tmp_path / "cache").rglob("*.nbi"))
+
+
+def test_tournament_tree_matches_argmin():
+    M = 64
+    ev_t = np.full(M, np.inf)
+    ev_t[:50] = rng.uniform(0, 1, 50)
+    tree = np.zeros(2 * M, dtype=np.int64)
+    E.tree_build(ev_t, tree, M)
+    for _ in range(5000):
+        s = int(rng.integers(0, 50))
+        ev_t[s] = rng.uniform(0, 1) if rng.uniform() < 0.9 else np.inf
+        E.tree_update(s, ev_t, tree, M)
+        assert ev_t[tree[1]] == ev_t.min()

@@ -611,11 +611,16 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
 # =============================================================================================
 @njit(cache=True)
 def tree_update(s, ev_t, tree, M):
+    """Slot s's time changed: replay the matches on its path to the root. Once a match's
+    winner is unchanged and is not s, nothing above it can change, so stop there."""
     k = (M + s) >> 1
     while k >= 1:
         a = tree[2 * k]
         b = tree[2 * k + 1]
-        tree[k] = a if ev_t[a] <= ev_t[b] else b
+        w = a if ev_t[a] <= ev_t[b] else b
+        if w == tree[k] and w != s:
+            return
+        tree[k] = w
         k >>= 1
 
 

@@ -23,7 +23,8 @@ def test_pair_rule_momentum_and_energy(e):
         vel = rng.normal(size=(2, 3))
         v0 = vel.copy()
         vn = (v0[0] - v0[1]) @ n
-        dE, qz = E.collide_pair(0, 1, e, pos, vel, 1.0, False)
+        dE, qz, vir = E.collide_pair(0, 1, e, pos, vel, 1.0, False)
+        assert vir == pytest.approx(-0.5 * 0.5 * (1 + e) * vn)      # |r_ij| = 0.5 here
         assert np.allclose(vel.sum(0), v0.sum(0), rtol=0, atol=1e-14)
         ke0 = 0.5 * (v0 ** 2).sum()
         ke1 = 0.5 * (vel ** 2).sum()

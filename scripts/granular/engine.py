@@ -119,7 +119,8 @@ S_EW = 5
 S_EZ = 6
 S_ETOT = 7
 S_NPP = 8
-NS = 9
+S_VIR = 9        # collision virial sum r_ij . dp_i over pair collisions (pressure)
+NS = 10
 
 # ---- profile accumulator columns ------------------------------------------------------------
 PR_N = 0
@@ -223,7 +224,8 @@ def rise_time(h, v, g):
 def collide_pair(i, j, e, pos, vel, L, periodic):
     """Smooth spheres, normal restitution e: v_i' = v_i - (1+e)/2 [(v_i-v_j).n] n, v_j' = v_j +
     (1+e)/2 [(v_i-v_j).n] n, n the unit vector from j to i. Both must be at the contact time.
-    Returns the kinetic energy lost, (1-e^2)/4 ((v_i-v_j).n)^2, and q_z of eq. (7)."""
+    Returns the kinetic energy lost, (1-e^2)/4 ((v_i-v_j).n)^2, q_z of eq. (7) and the
+    collision virial r_ij . dp_i = -sigma (1+e)/2 (v_i-v_j).n (> 0)."""
     nx = pos[i, 0] - pos[j, 0]
     ny = pos[i, 1] - pos[j, 1]
     nz = pos[i, 2] - pos[j, 2]
@@ -247,7 +249,7 @@ def collide_pair(i, j, e, pos, vel, L, periodic):
     vel[j, 1] += q * ny
     vel[j, 2] += q * nz
     qz = 0.5 * (vzi0 * vzi0 + vzj0 * vzj0 - vel[i, 2] * vel[i, 2] - vel[j, 2] * vel[j, 2])  # eq. (7)
-    return 0.25 * (1.0 - e * e) * vn * vn, qz
+    return 0.25 * (1.0 - e * e) * vn * vn, qz, -nn * q
 
 
 @njit(cache=True)
@@ -730,7 +732,8 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
     S[k, S_EW] = acc[2]
     S[k, S_EZ] = acc[3]
     S[k, S_NPP] = acc[4]
-    for q in range(5):
+    S[k, S_VIR] = acc[5]
+    for q in range(6):
         acc[q] = 0.0
 
 
@@ -782,11 +785,12 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             if e < 1.0 and (t - tlast[i] < tc or t - tlast[j] < tc):
                 e = 1.0                                # TC guard against inelastic collapse
                 C[C_GUARD_TC] += 1
-            dE, qz = collide_pair(i, j, e, pos, vel, L, periodic)
+            dE, qz, vir = collide_pair(i, j, e, pos, vel, L, periodic)
+            acc[4] += 1.0
+            acc[5] += vir
             if budget:
                 acc[1] += dE
                 acc[3] += qz
-                acc[4] += 1.0
             ncoll[i] += 1
             ncoll[j] += 1
             tlast[i] = t

@@ -49,7 +49,7 @@ class State:
     P: np.ndarray
     I: np.ndarray
     C: np.ndarray
-    acc: np.ndarray = field(default_factory=lambda: np.zeros(5))
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(6))
     t_offset: float = 0.0       # simulated time removed by rebasing
 
     def arrays(self):

@@ -9,7 +9,6 @@ From Snakemake (``script:``): ``snakemake.params.physics``, ``.control`` and ``.
 plain dicts of the fields of granular.params.Physics, RunControl and Diagnostics; the output
 is ``snakemake.output[0]`` and progress goes to ``snakemake.log[0]``.
 """
-from __future__ import annotations
 
 import argparse
 import dataclasses

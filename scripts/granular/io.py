@@ -59,7 +59,7 @@ VARIABLES = {
 def annotate(ds):
     """Attach ``units`` and ``long_name`` to every known variable (and ``_err`` twins)."""
     for name in list(ds.variables):
-        base = name[:-4] if name.endswith("_err") else name
+        base = name[:-4] if name.endswith("_err") and name not in VARIABLES else name
         if base in VARIABLES:
             units, long_name = VARIABLES[base]
             ds[name].attrs.setdefault("units", units)

@@ -1,0 +1,111 @@
+"""CLI of the analytic model (granular.theory); also a Snakemake ``script:``.
+
+  python scripts/theory.py theta --e-p 0.9 [--json]
+  python scripts/theory.py solve --N 50 --r-p 1.18e-3 --L 4.8e-2 --e-p 0.95 --e-w 0.95 \\
+         --drive triangle --f 30 --a 1e-3 [--g 9.81] [--psi-model exact|unity] [--json]
+  python scripts/theory.py grid --N 10 20 50 --r-p ... --e-p 0.9 0.95 ... --out FILE.nc
+
+Bad input exits with code 2 and a message naming the parameter.
+"""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+
+from granular import theory  # noqa: E402
+from granular.theory import ParameterError, TheoryError  # noqa: E402
+
+SOLVE_KEYS = ("T_xy", "T_z", "theta", "gamma", "psi", "Q_in", "Q_pp", "Q_w", "Q_z", "residual", "converged")
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="theory.py", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("theta", help="eq. (11) root, asymptote (11a) and residual")
+    t.add_argument("--e-p", type=float, required=True, dest="e_p")
+    t.add_argument("--json", action="store_true")
+    for name in ("solve", "grid"):
+        s = sub.add_parser(name, help="solve eqs. (4), (5)" if name == "solve" else "cartesian grid -> netCDF")
+        nargs = None if name == "solve" else "+"
+        s.add_argument("--N", type=float, required=True, nargs=nargs)
+        s.add_argument("--r-p", type=float, required=True, nargs=nargs, dest="r_p")
+        s.add_argument("--L", type=float, required=True, nargs=nargs)
+        s.add_argument("--e-p", type=float, required=True, nargs=nargs, dest="e_p")
+        s.add_argument("--e-w", type=float, required=True, nargs=nargs, dest="e_w")
+        s.add_argument("--drive", type=str, required=True, nargs=nargs)
+        s.add_argument("--f", type=float, required=True, nargs=nargs)
+        s.add_argument("--a", type=float, required=True, nargs=nargs)
+        s.add_argument("--g", type=float, default=[theory.G_DEFAULT] if nargs else theory.G_DEFAULT, nargs=nargs)
+        s.add_argument("--psi-model", default="exact", dest="psi_model")
+        if name == "solve":
+            s.add_argument("--json", action="store_true")
+        else:
+            s.add_argument("--out", required=True)
+    return p
+
+
+def _plain(v):
+    if isinstance(v, bool):
+        return v
+    return float(v)
+
+
+def run(argv=None):
+    args = _parser().parse_args(argv)
+    if args.cmd == "theta":
+        th, res = theory.theta_elastic(args.e_p)
+        out = {"theta": th, "theta_asymptote": float(theory.theta_asymptote(args.e_p)), "residual": res}
+        if args.json:
+            print(json.dumps(out))
+        else:
+            for k, v in out.items():
+                print(f"{k:16s} {v:.16g}")
+        return 0
+    params = {k: getattr(args, k) for k in theory.GRID_PARAMS}
+    if args.cmd == "solve":
+        try:
+            r = theory.solve(**params, psi_model=args.psi_model)
+        except TheoryError as e:
+            print(f"theory.py: no solution: {e}", file=sys.stderr)
+            return 3
+        out = {k: _plain(getattr(r, k)) for k in SOLVE_KEYS}
+        if args.json:
+            print(json.dumps(out))
+        else:
+            for k, v in out.items():
+                print(f"{k:10s} {v:.16g}" if not isinstance(v, bool) else f"{k:10s} {v}")
+        return 0
+    ds = theory.theory_grid(psi_model=args.psi_model, **params)
+    theory.write_dataset(ds, args.out)
+    print(f"wrote {args.out} ({' x '.join(f'{k}={n}' for k, n in ds.sizes.items())})")
+    return 0
+
+
+def main(argv=None):
+    try:
+        return run(argv)
+    except ParameterError as e:
+        print(f"theory.py: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _from_snakemake(smk):
+    """Snakemake ``script:`` entry: params.grid = {parameter: [values]} -> output[0] (netCDF)."""
+    grid = dict(smk.params.grid)
+    psi_model = grid.pop("psi_model", "exact")
+    ds = theory.theory_grid(psi_model=psi_model, **grid)
+    from granular.io import provenance  # created, git_commit, package versions (workflow contract)
+    ds.attrs.update(provenance())
+    ds.attrs["scene"] = str(getattr(smk.params, "scene", ""))
+    ds.attrs["code_version"] = str(getattr(smk.params, "code_version", ""))
+    theory.write_dataset(ds, smk.output[0])
+
+
+if __name__ == "__main__":
+    if "snakemake" in globals():
+        _from_snakemake(globals()["snakemake"])
+    else:
+        sys.exit(main())

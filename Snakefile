@@ -1,0 +1,263 @@
+# Reproduction of van der Meer & Reimann, "Temperature Anisotropy in a Driven Granular Gas".
+#
+#   config.yaml --(grid expansion, granular/workflow.py)--> one run per unique physics point
+#   simulate   results/runs/<drive>/<point>.nc       (event-driven MD, one job per point)
+#   aggregate  results/scenes/<scene>.nc             (xarray: a scene's runs along its grid dims)
+#   theory     results/theory/<scene>.nc             (the paper's model on the scene's grid)
+#   fig1..5    paper_figures/<fig>.pdf|png           (terminal targets: `snakemake -j2 fig3`)
+#   summary    results/summary.csv, paper_figures/COMPARISON.md
+import os
+import sys
+from pathlib import Path
+
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+sys.path.insert(0, str(Path(workflow.basedir) / "scripts"))
+from granular import workflow as wf  # noqa: E402  (pure Python: grid expansion, run merging, names)
+
+
+configfile: "config.yaml"
+
+
+validate(config, "scripts/schemas/config.schema.yaml")
+
+RESULTS = config.get("paths", {}).get("results", "results")
+FIGURES = config.get("paths", {}).get("figures", "paper_figures")
+PLOTS = {"min_count_frac": 1e-3, "max_rel_err": 0.1, "n_sigma_agree": 3.0, "rel_tol_agree": 0.05}
+PLOTS.update(config.get("plots", {}))
+
+# One Numba cache for all jobs (inherited by every job's process); the numba_cache rule fills it
+# once, before any simulation, and the engine holds a file lock while compiling.
+NUMBA_CACHE = os.path.abspath(f"{RESULTS}/numba_cache")
+os.environ.update(NUMBA_CACHE_DIR=NUMBA_CACHE)
+
+
+def _match_frequency():
+    """granular.theory.match_frequency, or None (dry runs before the theory exists)."""
+    if not any("match_frequency" in sc for sc in config["scenes"].values()):
+        return None
+    try:
+        from granular.theory import match_frequency
+    except ImportError as e:
+        logger.warning(f"granular.theory not importable ({e}); match_frequency scenes use ref_f")
+        return None
+    return wf.cached(match_frequency, f"{RESULTS}/.cache/match_frequency.json", wf.theory_version())
+
+
+try:
+    PLAN = wf.plan(config, match_frequency=_match_frequency())
+except wf.ConfigError as e:
+    raise WorkflowError(f"Invalid config: {e}")
+
+ENGINE_VERSION = wf.engine_version()  # params: editing the library reruns what depends on it
+THEORY_VERSION = wf.theory_version()
+AGGREGATE_VERSION = wf.code_version("scenes.py", "io.py")
+FIGURES_VERSION = wf.code_version("figures.py", "scenes.py", "io.py")
+SUMMARY_VERSION = wf.code_version("summary.py", "figures.py")
+SCENES = list(PLAN.scenes)
+FIGURE_SCENES = {  # which scenes each figure plots; a figure is built if all its scenes exist
+    "fig1": ["fig1a", "fig1b"],
+    "fig2": ["fig2"],
+    "fig3": ["fig3", "fig3_inset"],
+    "fig4": ["fig4"],
+    "fig5": ["fig3", "fig4"],
+}
+FIGS = [fig for fig, need in FIGURE_SCENES.items() if all(s in PLAN.scenes for s in need)]
+
+
+def scene_file(scene):
+    return f"{RESULTS}/scenes/{scene}.nc"
+
+
+def theory_file(scene):
+    return f"{RESULTS}/theory/{scene}.nc"
+
+
+def run_of(w):
+    key = f"{w.family}/{w.point}"
+    if key not in PLAN.runs:
+        raise WorkflowError(f"no scene of the config needs the run {key}")
+    return PLAN.runs[key]
+
+
+def figure_rule_io(fig):
+    """Inputs of a figure rule: its scenes' aggregates and theory files."""
+    need = FIGURE_SCENES[fig]
+    return {"scenes": [scene_file(s) for s in need], "theory": [theory_file(s) for s in need]}
+
+
+wildcard_constraints:
+    scene="|".join(SCENES) if SCENES else "^$",
+    family="[A-Za-z-]+",
+    point="[^/]+",
+
+
+localrules:
+    all,
+
+
+rule all:
+    default_target: True
+    input:
+        expand(f"{FIGURES}/{{fig}}.{{ext}}", fig=FIGS, ext=["pdf", "png"]),
+        [scene_file(s) for s in SCENES],
+        [theory_file(s) for s in SCENES],
+        f"{RESULTS}/summary.csv",
+        f"{FIGURES}/COMPARISON.md",
+
+
+rule numba_cache:
+    """Compile the engine's Numba kernels once into NUMBA_CACHE_DIR, so -j2 jobs only load them."""
+    output:
+        f"{RESULTS}/numba_cache/warm.json",
+    params:
+        code_version=ENGINE_VERSION,
+        cache_dir=NUMBA_CACHE,
+    log:
+        f"{RESULTS}/logs/numba_cache.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/numba_cache.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    conda:
+        "envs/environment.yaml"
+    script:
+        "scripts/numba_cache.py"
+
+
+rule simulate:
+    """One event-driven MD run: the physics point named by the path, the scenes' merged needs."""
+    input:
+        ancient(rules.numba_cache.output[0]),
+    output:
+        f"{RESULTS}/runs/{{family}}/{{point}}.nc",
+    params:
+        physics=lambda w: run_of(w).physics,
+        control=lambda w: run_of(w).control,
+        diagnostics=lambda w: run_of(w).diagnostics,
+        code_version=ENGINE_VERSION,
+    log:
+        f"{RESULTS}/logs/simulate/{{family}}/{{point}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/simulate/{{family}}/{{point}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=lambda w: wf.runtime_minutes(run_of(w).control),
+    conda:
+        "envs/environment.yaml"
+    script:
+        "scripts/simulate.py"
+
+
+rule aggregate:
+    """Combine a scene's run files along its grid dims into one dataset."""
+    input:
+        lambda w: [f"{RESULTS}/runs/{key}.nc" for key in PLAN.scene_runs(w.scene)],
+    output:
+        scene_file("{scene}"),
+    params:
+        scene=lambda w: w.scene,
+        dims=lambda w: PLAN.scenes[w.scene].dims,
+        coords=lambda w: [c for c, _ in PLAN.scenes[w.scene].points],
+        description=lambda w: PLAN.scenes[w.scene].description,
+        base=lambda w: PLAN.scenes[w.scene].base,
+        code_version=AGGREGATE_VERSION,
+    log:
+        f"{RESULTS}/logs/aggregate/{{scene}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/aggregate/{{scene}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "envs/environment.yaml"
+    script:
+        "scripts/aggregate.py"
+
+
+rule theory:
+    """The paper's model (eqs. 4, 5, 8-13) on the scene's theory grid."""
+    output:
+        theory_file("{scene}"),
+    params:
+        scene=lambda w: w.scene,
+        grid=lambda w: PLAN.scenes[w.scene].theory_grid,
+        code_version=THEORY_VERSION,
+    log:
+        f"{RESULTS}/logs/theory/{{scene}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/theory/{{scene}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    conda:
+        "envs/environment.yaml"
+    script:
+        "scripts/theory.py"
+
+
+for _fig in FIGS:
+
+    rule:
+        name:
+            _fig
+        input:
+            **figure_rule_io(_fig),
+        output:
+            pdf=report(f"{FIGURES}/{_fig}.pdf", caption=f"scripts/report/{_fig}.rst", category="Figures"),
+            png=report(f"{FIGURES}/{_fig}.png", caption=f"scripts/report/{_fig}.rst", category="Figures"),
+            data=f"{RESULTS}/figures/{_fig}.nc",
+        params:
+            fig=_fig,
+            plots=PLOTS,
+            theory_version=THEORY_VERSION if _fig == "fig5" else "",
+            code_version=FIGURES_VERSION,
+        log:
+            f"{RESULTS}/logs/{_fig}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/{_fig}.tsv"
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=10,
+        conda:
+            "envs/environment.yaml"
+        script:
+            "scripts/plot_{params.fig}.py"
+
+
+rule summary:
+    """Every MD point against the theory: results/summary.csv and paper_figures/COMPARISON.md."""
+    input:
+        scenes=[scene_file(s) for s in SCENES],
+        theory=[theory_file(s) for s in SCENES],
+        figures=[f"{RESULTS}/figures/{fig}.nc" for fig in FIGS],
+    output:
+        csv=report(f"{RESULTS}/summary.csv", category="Summary"),
+        md=report(f"{FIGURES}/COMPARISON.md", category="Summary"),
+    params:
+        scenes=SCENES,
+        figures=FIGS,
+        plots=PLOTS,
+        theory_version=THEORY_VERSION,
+        code_version=SUMMARY_VERSION,
+    log:
+        f"{RESULTS}/logs/summary.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/summary.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "envs/environment.yaml"
+    script:
+        "scripts/summary.py"

@@ -1,0 +1,102 @@
+# Full reproduction of van der Meer & Reimann, "Temperature Anisotropy in a Driven Granular Gas".
+#
+# Validated against scripts/schemas/config.schema.yaml (unknown keys are errors), then every grid
+# point is checked by granular.params.build() before any job starts.
+#
+# Units: SI (m, s, Hz), m = k = 1 so temperatures are m^2/s^2.
+#
+# Structure of a scene:
+#   physics      base parameters (granular.params.Physics fields); `defaults.physics` first
+#   grid         axes expanded as a product, e.g. {e_p: [...], N: [...]};
+#                a LIST of such mappings is the union of their products (fig3_inset)
+#   match_frequency  (optional) f chosen per point so the predicted T_z equals the reference's
+#   diagnostics  what the runs measure (granular.params.Diagnostics fields): profiles, hist, budget
+#   control      run length (granular.params.RunControl fields; the seed is derived from physics)
+#   theory       (optional) theory-grid overrides, e.g. a dense N axis for smooth lines
+#
+# Shared runs: every unique physics point is simulated ONCE (results/runs/<drive>/<point>.nc),
+# whichever scenes need it. Its diagnostics are the union of the scenes' requests (flags OR-ed;
+# widest profile range, finest dz; widest histogram velocity range, most bins — histogram layers
+# must agree) and its run control is the most demanding (longest t_warmup / t_sample /
+# min_t_sample, finest dt_sample; target_rel_err 0 (= never stop early) wins, else the smallest;
+# max_cpu_s 0 (= unlimited) wins, else the largest). Here e.g. fig1a's point is also fig3's
+# (N=50, e_p=0.9) and fig3_inset's (N=50, r_p=1.18 mm) point.
+#
+# Budgets: a run stops at t_sample simulated seconds, or once theta's relative standard error is
+# below target_rel_err (after min_t_sample), or after max_cpu_s CPU seconds of event loop.
+
+paths:
+  results: results          # runs/, scenes/, theory/, figures/, logs/, benchmarks/, summary.csv
+  figures: paper_figures    # fig1.pdf|png ... fig5.pdf|png, COMPARISON.md
+
+plots:
+  min_count_frac: 1.0e-3    # fig1: hide z bins with n(z) < 1e-3 max n
+  max_rel_err: 0.1          # fig1: ... or with relative error of T_z(z) above 10 %
+  n_sigma_agree: 3.0        # COMPARISON.md: agreement within 3 standard errors ...
+  rel_tol_agree: 0.05       # ... or within 5 % (the dilute model's own accuracy)
+
+defaults:
+  physics: {g: 9.81, boundary: box}
+  diagnostics:              # each scene switches on what it needs
+    profiles: false
+    hist: false
+    budget: false
+    dz: 1.0e-3
+    z_min: 0.0
+    z_max: 0.3
+  control:
+    t_warmup: 20.0
+    t_sample: 600.0
+    dt_sample: 2.0e-3
+    target_rel_err: 0.003
+    min_t_sample: 60.0
+    max_cpu_s: 100.0
+    t_c: 1.0e-7
+    progress_s: 30.0
+
+scenes:
+  fig1a:
+    description: "Fig. 1a: T_i(z), sine drive, reflecting side walls (e_w = 1)"
+    physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
+    diagnostics: {profiles: true, budget: true}
+    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+
+  fig1b:
+    description: "Fig. 1b: T_i(z), sine drive, dissipative side walls (e_p = e_w = 0.95)"
+    physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.95, e_w: 0.95}
+    diagnostics: {profiles: true, budget: true}
+    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+
+  fig2:
+    description: "Fig. 2: velocity distributions in the layer 0 < z < 5 mm (fig1a system, f = 30 Hz, L = 4.8 cm)"
+    physics: {drive: sine, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.9, e_w: 1.0}
+    diagnostics: {profiles: true, hist: true, hist_z_lo: 0.0, hist_z_hi: 5.0e-3, hist_v_max: 4.0, hist_bins: 200, budget: true}
+    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+
+  fig3:
+    description: "Fig. 3: theta = T_xy/T_z vs e_p for N = 20, 50 (fig1a geometry, e_w = 1, f matched so T_z is constant)"
+    physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
+    grid:
+      e_p: [0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.93, 0.95, 0.97, 0.99]
+      N: [20, 50]
+    match_frequency: {ref_e_p: 0.9, ref_f: 72.648, digits: 5}
+    diagnostics: {budget: true}
+    theory:
+      e_p: {linspace: [0.4, 1.0, 61]}
+
+  fig3_inset:
+    description: "Fig. 3 inset: theta vs local solid fraction sigma at e_p = 0.9, varying N (r_p = 1.18 mm) or r_p (N = 50)"
+    physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
+    grid:
+      - N: [10, 20, 35, 50, 70, 100]
+      - r_p: [0.5e-3, 0.7e-3, 0.9e-3, 1.18e-3, 1.4e-3, 1.7e-3]
+    diagnostics: {profiles: true, budget: true}
+
+  fig4:
+    description: "Fig. 4: T_xy and T_z vs N, triangle drive, e_p = e_w = 0.95"
+    physics: {drive: triangle, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.95, e_w: 0.95}
+    grid:
+      N: [5, 10, 20, 35, 50, 70, 100, 140, 200]
+    diagnostics: {budget: true}
+    theory:
+      N: {logspace: [2, 400, 80]}

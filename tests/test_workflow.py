@@ -1,0 +1,449 @@
+"""The Snakemake workflow: planning logic (fast unit tests), config validation, dry runs, one real
+end-to-end run of tests/config_test.yaml in a temporary copy, and what reruns after an edit."""
+import copy
+import dataclasses
+import json
+import math
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from granular import workflow as wf
+from granular.params import Diagnostics, Physics, RunControl, derive_seed
+
+ROOT = Path(__file__).resolve().parents[1]
+TEST_CONFIG = ROOT / "tests" / "config_test.yaml"
+SCHEMA = ROOT / "scripts" / "schemas" / "config.schema.yaml"
+E2E_BUDGET_S = 180.0
+
+
+def load(path):
+    return yaml.safe_load(Path(path).read_text())
+
+
+# =========================================================================== planning (unit)
+def test_fmt_is_canonical_and_lossless():
+    assert [wf.fmt(x) for x in (50, 0.9, 1.0, 72.648, 1.18e-3, 2.265e-2, 1e-3, 9.81)] == \
+        ["50", "0.9", "1", "72.648", "1.18e-3", "2.265e-2", "1e-3", "9.81"]
+    for x in (1.18e-3, 0.123456789, 72.648, 3.3e-7, 12345678.0):
+        assert float(wf.fmt(x)) == wf.canon(x)
+        assert abs(float(wf.fmt(x)) / x - 1) < 1e-5
+
+
+def test_point_name_encodes_every_physical_number():
+    p = dict(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3, g=9.81)
+    assert wf.run_key(p) == "sine/N50_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"
+    names = {wf.run_key({**p, k: v}) for k, v in
+             [("N", 51), ("r_p", 1.19e-3), ("L", 2.3e-2), ("e_p", 0.91), ("e_w", 0.99), ("f", 72.649),
+              ("a", 1.1e-3), ("g", 9.8), ("drive", "triangle")]}
+    assert len(names) == 9 and wf.run_key(p) not in names
+
+
+def test_expand_grid_product_and_union():
+    assert wf.expand_grid({"e_p": [0.5, 0.9], "N": [20, 50]}) == [
+        {"N": 20, "e_p": 0.5}, {"N": 20, "e_p": 0.9}, {"N": 50, "e_p": 0.5}, {"N": 50, "e_p": 0.9}]
+    assert wf.expand_grid([{"N": [10, 20]}, {"r_p": [1e-3]}]) == [{"N": 10}, {"N": 20}, {"r_p": 1e-3}]
+    assert wf.expand_grid({"N": {"logspace": [5, 400, 4]}}) == [{"N": 5}, {"N": 22}, {"N": 93}, {"N": 400}]
+    assert wf.grid_dims([{"r_p": [1e-3]}, {"e_p": [0.9], "N": [2]}]) == ["N", "r_p", "e_p"]   # canonical order
+    assert wf.expand_grid({"N": [50, 20]}) == wf.expand_grid({"N": [20, 50]})                 # sorted values
+
+
+def test_merge_diagnostics_union_and_conflicts():
+    a = dataclasses.asdict(Diagnostics(profiles=True, hist=False, budget=False, dz=1e-3, z_max=0.2))
+    b = dataclasses.asdict(Diagnostics(profiles=True, hist=True, budget=True, dz=2e-3, z_min=-1e-3, z_max=0.1,
+                                       hist_v_max=3.0, hist_bins=50))
+    c = dataclasses.asdict(Diagnostics(profiles=False, dz=1e-4, z_max=5.0))   # profiles off: ignored
+    m = wf.merge_diagnostics([a, b, c])
+    assert (m["profiles"], m["hist"], m["budget"]) == (True, True, True)
+    assert (m["dz"], m["z_min"], m["z_max"]) == (1e-3, -1e-3, 0.2)
+    assert (m["hist_v_max"], m["hist_bins"]) == (3.0, 50)
+    d = dataclasses.asdict(Diagnostics(hist=True, hist_z_lo=0.0, hist_z_hi=1e-2))
+    with pytest.raises(wf.ConfigError, match="histogram layers"):
+        wf.merge_diagnostics([b, d])
+
+
+def test_merge_control_most_demanding():
+    a = dataclasses.asdict(RunControl(t_sample=100, dt_sample=1e-3, target_rel_err=0.01, max_cpu_s=50, t_warmup=5))
+    b = dataclasses.asdict(RunControl(t_sample=300, dt_sample=2e-3, target_rel_err=0.002, max_cpu_s=20, t_warmup=9))
+    m = wf.merge_control([a, b])
+    assert (m["t_sample"], m["dt_sample"], m["target_rel_err"], m["max_cpu_s"], m["t_warmup"]) == \
+        (300, 1e-3, 0.002, 50, 9)
+    off = dataclasses.asdict(RunControl(target_rel_err=0.0, max_cpu_s=0.0))
+    m = wf.merge_control([a, off])
+    assert m["target_rel_err"] == 0.0 and m["max_cpu_s"] == 0.0      # 0 = never stop early / no budget
+    with pytest.raises(wf.ConfigError, match="control.T0"):
+        wf.merge_control([a, dataclasses.asdict(RunControl(T0=1.0))])
+
+
+def _is_plain(x):
+    if isinstance(x, dict):
+        return all(isinstance(k, str) and _is_plain(v) for k, v in x.items())
+    if isinstance(x, list):
+        return all(_is_plain(v) for v in x)
+    return type(x) in (int, float, str, bool)
+
+
+def test_full_config_plan_shares_runs_and_passes_plain_values():
+    plan = wf.plan(load(ROOT / "config.yaml"))
+    shared = plan.runs["sine/N50_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"]
+    assert shared.scenes == ["fig1a", "fig3", "fig3_inset"]
+    assert shared.control["target_rel_err"] == 0.0            # fig1a runs to its full t_sample ...
+    assert shared.control["t_sample"] == 1000.0
+    assert shared.diagnostics["profiles"] and shared.diagnostics["budget"]   # fig1a/inset need profiles
+    n_points = sum(len(s.points) for s in plan.scenes.values())
+    assert len(plan.runs) < n_points                          # runs are shared ...
+    assert len(plan.runs) == len({k for s in plan.scenes.values() for _, k in s.points})   # ... once each
+    for run in plan.runs.values():
+        assert run.control["seed"] == derive_seed(Physics(**run.physics))
+        assert _is_plain(run.physics) and _is_plain(run.control) and _is_plain(run.diagnostics)
+        assert wf.run_key(run.physics) == run.key
+    for sc in plan.scenes.values():
+        assert _is_plain(sc.theory_grid) and _is_plain([c for c, _ in sc.points])
+    f3 = plan.scenes["fig3"]
+    assert len(f3.points) >= 16 and f3.dims == ["N", "e_p"]
+    inset = plan.scenes["fig3_inset"]
+    assert len({json.dumps(c, sort_keys=True) for c, _ in inset.points}) == len(inset.points)   # no duplicates
+    eps = sorted({c["e_p"] for c, _ in f3.points})
+    assert len(eps) >= 8 and eps[0] <= 0.5 and eps[-1] >= 0.99
+    assert len(plan.scenes["fig4"].points) >= 8
+
+
+def test_paper_parameters_in_config():
+    sc = load(ROOT / "config.yaml")["scenes"]
+    fig1a = dict(drive="sine", f=72.648, a=1e-3, N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0)
+    assert sc["fig1a"]["physics"] == fig1a
+    assert sc["fig1b"]["physics"] == {**fig1a, "e_p": 0.95, "e_w": 0.95}
+    assert sc["fig2"]["physics"] == {**fig1a, "f": 30.0, "L": 4.8e-2}
+    assert sc["fig2"]["diagnostics"]["hist"] and sc["fig2"]["diagnostics"]["hist_z_hi"] == 5e-3
+    assert sc["fig3"]["grid"]["N"] == [20, 50] and sc["fig3"]["physics"]["e_w"] == 1.0
+    assert sc["fig4"]["physics"] == dict(drive="triangle", f=30.0, a=1e-3, N=50, r_p=1.18e-3, L=4.8e-2,
+                                         e_p=0.95, e_w=0.95)
+
+
+def test_plan_rejects_physical_nonsense_naming_scene_and_parameter():
+    cfg = load(TEST_CONFIG)
+    cfg["scenes"]["fig4"]["grid"] = {"N": [5], "r_p": [3.0e-2]}      # r_p > L/2
+    with pytest.raises(wf.ConfigError, match=r"scenes\.fig4.*r_p=3e-2.*'r_p'"):
+        wf.plan(cfg)
+
+
+def test_match_frequency_is_used_and_rounded():
+    cfg = load(TEST_CONFIG)
+    calls = []
+
+    def fake(**kw):
+        calls.append(kw)
+        return 72.648 * (1 + (0.9 - kw["e_p"])) + 1.234567e-3
+
+    plan = wf.plan(cfg, match_frequency=fake)
+    fs = {c["e_p"]: plan.runs[k].physics["f"] for c, k in plan.scenes["fig3"].points}
+    assert fs[0.9] == 72.648                                   # the reference point itself, exactly
+    assert fs[0.7] == float(f"{72.648 * 1.2 + 1.234567e-3:.5g}")  # rounded to `digits` significant digits
+    assert calls and all(c["ref_e_p"] == 0.9 and c["ref_f"] == 72.648 and c["e_p"] == 0.7 for c in calls)
+
+
+# =========================================================================== schema
+def _validator():
+    import jsonschema
+    return jsonschema.Draft202012Validator(load(SCHEMA))
+
+
+def test_schema_accepts_both_configs():
+    for cfg in (ROOT / "config.yaml", TEST_CONFIG):
+        errors = list(_validator().iter_errors(load(cfg)))
+        assert not errors, [e.message for e in errors]
+
+
+def test_schema_matches_the_dataclasses():
+    s = load(SCHEMA)["$defs"]
+    assert set(s["physics"]["properties"]) == {f.name for f in dataclasses.fields(Physics)}
+    assert set(s["control"]["properties"]) == {f.name for f in dataclasses.fields(RunControl)} - {"seed"}
+    assert set(s["diagnostics"]["properties"]) == {f.name for f in dataclasses.fields(Diagnostics)}
+
+
+@pytest.mark.parametrize("edit, word", [
+    (lambda c: c["scenes"]["fig1a"]["physics"].update(radius=1e-3), "radius"),
+    (lambda c: c["scenes"]["fig1a"].update(control={"seed": 3}), "seed"),
+    (lambda c: c["scenes"]["fig3"].update(gird={}), "gird"),
+    (lambda c: c["scenes"]["fig3"]["grid"].update(e_x=[1]), "e_x"),
+    (lambda c: c["scenes"]["fig1a"]["physics"].update(e_p=1.5), "1.5"),
+    (lambda c: c["scenes"]["fig1a"]["physics"].update(N="1e-3"), "1e-3"),
+])
+def test_schema_rejects_with_the_key(edit, word):
+    cfg = load(TEST_CONFIG)
+    edit(cfg)
+    errors = list(_validator().iter_errors(cfg))
+    assert errors and any(word in (e.message + str(list(e.path))) for e in errors)
+
+
+# =========================================================================== envs
+def test_envs_consistent():
+    req = [l.strip() for l in (ROOT / "envs/requirements.txt").read_text().splitlines()
+           if l.strip() and not l.startswith("#")]
+    assert all(re.fullmatch(r"[A-Za-z0-9_.-]+==[0-9][A-Za-z0-9.]*", r) for r in req), req
+    env = load(ROOT / "envs/environment.yaml")
+    pip = next(d["pip"] for d in env["dependencies"] if isinstance(d, dict))
+    assert sorted(pip, key=str.lower) == sorted(req, key=str.lower)
+    assert "python=3.11" in env["dependencies"]
+    from importlib.metadata import version
+    for r in req:                      # the pins are what this machine runs
+        name, v = r.split("==")
+        assert version(name) == v, r
+
+
+# =========================================================================== snakemake (subprocess)
+def snakemake(cwd, *args, timeout=600):
+    cmd = [sys.executable, "-m", "snakemake", *args]
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def copy_repo(dst: Path) -> Path:
+    dst.mkdir(parents=True, exist_ok=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "results", ".snakemake")
+    for name in ("Snakefile", "config.yaml"):
+        shutil.copy2(ROOT / name, dst / name)
+    for name in ("scripts", "envs", "profiles", "tests"):
+        shutil.copytree(ROOT / name, dst / name, ignore=ignore)
+    return dst
+
+
+TEST_ARGS = ("--configfile", "tests/config_test.yaml", "--replace-workflow-config")
+
+
+def planned_jobs(cwd, *args):
+    """(rule, output) of every job a dry run would execute."""
+    r = snakemake(cwd, "-n", *args)
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = r.stdout + r.stderr
+    jobs = []
+    for m in re.finditer(r"^(?:local)?rule (\w+):\n((?:    .*\n)+)", out, re.M):
+        o = re.search(r"^    output: (.*)$", m.group(2), re.M)
+        jobs.append((m.group(1), o.group(1).split(",")[0].strip() if o else ""))
+    return sorted(jobs)
+
+
+@pytest.mark.parametrize("args", [(), TEST_ARGS], ids=["config.yaml", "config_test.yaml"])
+def test_dry_run(args, tmp_path):
+    d = copy_repo(tmp_path / "repo")
+    r = snakemake(d, "-n", *args)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5",
+                 "summary", "all"):
+        assert re.search(rf"^{rule}\s+\d+", r.stdout, re.M), rule
+
+
+def test_single_figure_target_builds_only_its_needs(tmp_path):
+    d = copy_repo(tmp_path / "repo")
+    jobs = planned_jobs(d, *TEST_ARGS, "fig3")
+    rules = {r for r, _ in jobs}
+    assert rules == {"numba_cache", "simulate", "aggregate", "theory", "fig3"}
+    assert {o for r, o in jobs if r == "aggregate"} == {"results/test/scenes/fig3.nc",
+                                                        "results/test/scenes/fig3_inset.nc"}
+
+
+@pytest.mark.parametrize("edit, expect", [
+    ("unknown key", "foo"),
+    ("nonsense", "r_p"),
+])
+def test_bad_config_fails_before_any_job(tmp_path, edit, expect):
+    d = copy_repo(tmp_path / "repo")
+    cfg = load(TEST_CONFIG)
+    if edit == "unknown key":
+        cfg["scenes"]["fig2"]["diagnostics"]["foo"] = 1
+    else:
+        cfg["scenes"]["fig4"]["grid"]["N"] = [5]
+        cfg["scenes"]["fig4"]["physics"]["r_p"] = 0.03
+    (d / "bad.yaml").write_text(yaml.safe_dump(cfg))
+    r = snakemake(d, "-n", "--configfile", "bad.yaml", "--replace-workflow-config")
+    assert r.returncode != 0
+    msg = r.stdout + r.stderr
+    assert expect in msg and "Job stats" not in msg
+    assert not (d / "results").exists() or not any((d / "results").rglob("*.nc"))
+
+
+# --------------------------------------------------------------------------- end to end
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory):
+    d = copy_repo(tmp_path_factory.mktemp("e2e") / "repo")
+    t0 = time.time()
+    r = snakemake(d, "-j2", *TEST_ARGS, timeout=900)
+    elapsed = time.time() - t0
+    assert r.returncode == 0, r.stdout[-5000:] + r.stderr[-5000:]
+    (d / "e2e_seconds.txt").write_text(f"{elapsed:.1f}\n")
+    print(f"\nend-to-end test workflow: {elapsed:.1f} s")
+    return d, elapsed
+
+
+def snakefile_plan(d):
+    """The plan exactly as the Snakefile computed it in ``d`` (match_frequency through its cache)."""
+    from granular.theory import match_frequency
+    mf = wf.cached(match_frequency, d / "results/test/.cache/match_frequency.json", wf.theory_version())
+    return wf.plan(load(TEST_CONFIG), match_frequency=mf)
+
+
+def test_e2e_within_budget(e2e):
+    _, elapsed = e2e
+    assert elapsed <= E2E_BUDGET_S, f"test workflow took {elapsed:.0f} s > {E2E_BUDGET_S:.0f} s"
+
+
+def test_e2e_every_output_exists_opens_and_carries_units_and_provenance(e2e):
+    import xarray as xr
+    d, _ = e2e
+    res = d / "results/test"
+    plan = snakefile_plan(d)
+    runs = [res / "runs" / f"{k}.nc" for k in plan.runs]
+    scenes = [res / "scenes" / f"{s}.nc" for s in plan.scenes]
+    theory = [res / "theory" / f"{s}.nc" for s in plan.scenes]
+    figs = [res / "figures" / f"fig{i}.nc" for i in range(1, 6)]
+    for p in runs + scenes + theory + figs:
+        assert p.exists(), p
+        with xr.open_dataset(p) as ds:
+            assert ds.attrs.get("code_version") and ds.attrs.get("created"), p
+            assert "git_commit" in ds.attrs, p
+            missing = [v for v in ds.data_vars if ds[v].dtype.kind in "fiu" and "units" not in ds[v].attrs]
+            assert not missing, (p, missing)
+    for i in range(1, 6):
+        for ext in ("pdf", "png"):
+            f = res / "paper_figures" / f"fig{i}.{ext}"
+            assert f.exists() and f.stat().st_size > 1000, f
+    assert (res / "paper_figures/COMPARISON.md").read_text().count("## Fig.") == 5
+    for rule in ("numba_cache", "summary", "fig3"):
+        assert list((res / "logs").rglob(f"{rule}*.log")), rule
+        assert list((res / "benchmarks").rglob(f"{rule}*.tsv")), rule
+    assert len(list((res / "logs/simulate").rglob("*.log"))) == len(plan.runs)
+
+
+def test_e2e_scene_files_follow_the_grid(e2e):
+    import xarray as xr
+    d, _ = e2e
+    res = d / "results/test"
+    with xr.open_dataset(res / "scenes/fig3.nc") as s:
+        assert s["theta"].dims == ("N", "e_p") and s["theta"].shape == (2, 2)
+        assert bool(s["has_run"].all())
+        for v in ("n_collisions", "cpu_time_s", "f", "stop_reason"):
+            assert s[v].dims == ("N", "e_p"), v
+        assert s["f"].sel(e_p=0.9).values.tolist() == [72.648, 72.648]
+        # one cell equals its run file
+        base = {k[5:]: v for k, v in s.attrs.items() if k.startswith("base_")}
+        key = wf.run_key({**base, "e_p": 0.7, "N": 5, "f": float(s["f"].sel(e_p=0.7, N=5))})
+        with xr.open_dataset(res / "runs" / f"{key}.nc") as run:
+            assert float(s["theta"].sel(e_p=0.7, N=5)) == float(run["theta"])
+            assert float(s["n_collisions"].sel(e_p=0.7, N=5)) == run.attrs["n_collisions"]
+    with xr.open_dataset(res / "scenes/fig3_inset.nc") as s:   # union grid: sparse hypercube
+        assert s["has_run"].sum() == 3 and s["has_run"].size == 4
+        assert np.isnan(float(s["theta"].where(~s["has_run"]).max(skipna=False)))
+
+
+def test_e2e_figure_data(e2e):
+    import xarray as xr
+    from granular.theory import fluxes
+    d, _ = e2e
+    res = d / "results/test"
+    fig = lambda i: xr.open_dataset(res / f"figures/fig{i}.nc")  # noqa: E731
+    sc = lambda s: xr.open_dataset(res / f"scenes/{s}.nc")  # noqa: E731
+    th = lambda s: xr.open_dataset(res / f"theory/{s}.nc")  # noqa: E731
+    # fig1: masked T profiles are the scene's where valid, hidden elsewhere
+    f1, a = fig(1), sc("fig1a")
+    e = f1.sel(panel="a")
+    ok = e["valid"].values.astype(bool)
+    n, tz, tz_err = (a[v].squeeze().values for v in ("n", "T_z", "T_z_err"))
+    plots = load(TEST_CONFIG)["plots"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        expect = (n >= plots["min_count_frac"] * np.nanmax(n)) & (tz_err / tz <= plots["max_rel_err"]) & np.isfinite(tz)
+    assert ok.any()
+    np.testing.assert_array_equal(ok, expect)
+    np.testing.assert_allclose(e["T_z"].values[ok], tz[ok])
+    assert np.isnan(e["T_z"].values[~ok]).all()
+    # fig2: Gaussian fits have the histogram's area, kurtosis from the histogram's moments
+    f2 = fig(2)
+    v = f2["v"].values
+    dv = v[1] - v[0]
+    for c in "xyz":
+        p = f2[f"hist_v_{c}"].values
+        assert abs(f2[f"fit_v_{c}"].sum() * dv - p.sum() * dv) < 0.1
+        mu = (v * p).sum() / p.sum()
+        k = ((v - mu) ** 4 * p).sum() * p.sum() / ((v - mu) ** 2 * p).sum() ** 2
+        assert float(f2[f"kurtosis_{c}"]) == pytest.approx(k, rel=1e-9)
+    # fig3: MD points are the scene's theta; theory curve is the theory file's eq. (11)
+    f3, s3, t3 = fig(3), sc("fig3"), th("fig3")
+    np.testing.assert_array_equal(f3["theta_md"].values, s3["theta"].transpose("e_p", "N").values)
+    t = t3["theta_eq11"].squeeze()
+    t = t.isel(N=0) if "N" in t.dims else t
+    np.testing.assert_allclose(f3["theta_eq11"].values, t.values)
+    np.testing.assert_allclose(f3["theta_asymptote"], 1 - 2.5 * (1 - f3["e_p_theory"]))
+    assert f3.sizes["vary_N_N"] == 2 and f3.sizes["vary_rp_r_p"] == 2
+    # fig4: the marked peak is the theory's maximum
+    f4 = fig(4)
+    i = int(np.nanargmax(f4["T_xy_theory"].values))
+    assert float(f4["N_peak_theory"]) == float(f4["N_theory"][i])
+    # fig5: a ratio recomputed by hand
+    f5, s4 = fig(5), sc("fig4")
+    p = s4.isel(N=0)
+    q = fluxes(float(p["T_xy_mean"]), float(p["T_z_mean"]), N=int(p["N"]), r_p=float(p["r_p"]), L=float(p["L"]),
+               e_p=float(p["e_p"]), e_w=float(p["e_w"]), drive="triangle", a=float(p["a"]), f=float(p["f"]))
+    assert float(f5["fig4_Q_pp_ratio"][0]) == pytest.approx(float(p["Q_pp"]) / float(q["Q_pp"]), rel=1e-9)
+
+
+def test_e2e_summary(e2e):
+    import pandas as pd
+    d, _ = e2e
+    df = pd.read_csv(d / "results/test/summary.csv", comment="#")
+    plan = snakefile_plan(d)
+    assert len(df) == sum(len(s.points) for s in plan.scenes.values())
+    np.testing.assert_allclose(df["dev_theta_sigma"], (df["theta"] - df["theory_theta"]) / df["theta_err"])
+    assert (df["n_collisions"] > 0).all() and (df["cpu_time_s"] >= 0).all()
+    header = (d / "results/test/summary.csv").read_text().splitlines()[:3]
+    assert header[1].startswith("# units:") and "T_xy=m2 s-2" in header[1] and "code_version=" in header[2]
+
+
+def test_e2e_nothing_left_to_do(e2e):
+    d, _ = e2e
+    assert planned_jobs(d, *TEST_ARGS) == []
+
+
+def _edited(d, edit) -> str:
+    cfg = load(d / "tests/config_test.yaml")
+    edit(cfg)
+    (d / "edited.yaml").write_text(yaml.safe_dump(cfg))
+    return "edited.yaml"
+
+
+def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
+    d, _ = e2e
+    f = _edited(d, lambda c: c["scenes"]["fig4"]["grid"].update(N=[5, 10, 15]))   # 20 -> 15
+    jobs = planned_jobs(d, "--configfile", f, "--replace-workflow-config")
+    assert jobs == sorted([
+        ("simulate", "results/test/runs/triangle/N15_rp1.18e-3_ep0.95_ew0.95_f30_a1e-3_L4.8e-2_g9.81.nc"),
+        ("aggregate", "results/test/scenes/fig4.nc"),
+        ("fig4", "results/test/paper_figures/fig4.pdf"), ("fig5", "results/test/paper_figures/fig5.pdf"),
+        ("summary", "results/test/summary.csv"), ("all", "")])
+
+
+def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
+    d, _ = e2e
+    f = _edited(d, lambda c: c["scenes"]["fig2"].setdefault("control", {}).update(t_sample=5.0))  # not on the grid
+    jobs = planned_jobs(d, "--configfile", f, "--replace-workflow-config")
+    assert jobs == sorted([
+        ("simulate", "results/test/runs/sine/N10_rp1.18e-3_ep0.9_ew1_f30_a1e-3_L4.8e-2_g9.81.nc"),
+        ("aggregate", "results/test/scenes/fig2.nc"), ("fig2", "results/test/paper_figures/fig2.pdf"),
+        ("summary", "results/test/summary.csv"), ("all", "")])
+
+
+def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
+    d, _ = e2e
+    # fig3_inset shares (N=5, 10 at r_p = 1.18 mm) with fig3 and (N=10) with fig1a: a longer t_sample
+    # there is the most demanding request, so those runs rerun, with every scene built on them.
+    f = _edited(d, lambda c: c["scenes"]["fig3_inset"].update(control={"t_sample": 5.0}))
+    jobs = planned_jobs(d, "--configfile", f, "--replace-workflow-config")
+    sim = {o for r, o in jobs if r == "simulate"}
+    assert sim == {f"results/test/runs/sine/{p}_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81.nc"
+                   for p in ("N5_rp1.18e-3", "N10_rp1.18e-3", "N10_rp1e-3")}
+    assert {o for r, o in jobs if r == "aggregate"} == {f"results/test/scenes/{s}.nc" for s in ("fig1a", "fig3", "fig3_inset")}
+    assert {r for r, _ in jobs} == {"simulate", "aggregate", "fig1", "fig3", "fig5", "summary", "all"}

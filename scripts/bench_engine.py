@@ -65,6 +65,24 @@ def periodic(N, phi, repeats, n_coll_target):
             "us_per_collision": 1e6 / c, "cells_per_side": int(st.I[E.I_NCX])}
 
 
+def first_collision_latency(repeats=3):
+    """Seconds from a fresh interpreter's start to its first processed collision, with the JIT
+    cache warm (the cost every workflow job pays before simulating)."""
+    import subprocess
+    import time as _time
+    code = ("import sys, time; t0 = time.time(); sys.path.insert(0, %r)\n"
+            "from granular import run as R; from granular.params import *\n"
+            "st = R.make_state(Physics(), RunControl(dt_sample=1e-5, t_sample=1.0), Diagnostics()); "
+            "n = 0\nwhile st.C[1] + st.C[2] + st.C[3] == 0 and n < 10**5: R.advance_samples(st, 1); n += 1\n"
+            "print(time.time() - t0, int(st.C[1] + st.C[2] + st.C[3]))") % os.path.dirname(os.path.abspath(__file__))
+    out = []
+    for _ in range(repeats):
+        t0 = _time.time()
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out.append(_time.time() - t0)
+    return {"process_start_to_first_event_s": statistics.median(out)}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True)
@@ -73,6 +91,7 @@ def main(argv=None):
     R.warm_jit()
     reps = 2 if a.quick else 5
     res = {"machine": platform.machine(), "python": platform.python_version(), "cpu_count": os.cpu_count()}
+    res["jit_warm_cache"] = first_collision_latency()
     res["fig1a"] = fig1a(reps, 2.0 if a.quick else 20.0)
     Ns = [64, 256, 1000] if a.quick else [64, 256, 1000, 4000, 10000]
     res["scaling_phi0.1"] = [periodic(N, 0.1, reps, 2e4 if a.quick else 5e5) for N in Ns]

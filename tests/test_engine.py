@@ -271,7 +271,8 @@ def test_elastic_static_energy_conservation_and_isotropy():
     # dilute: scale height T/g ~ 3 cm, solid fraction ~ 0.005 at the bottom
     ph = Physics(N=60, r_p=1e-3, L=3e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
     ctrl = RunControl(t_warmup=0.5, t_sample=60.0, dt_sample=2e-3, seed=7, T0=0.3)
-    ds = R.simulate(ph, ctrl, Diagnostics(profiles=True, dz=5e-3, z_max=0.15))
+    ds = R.simulate(ph, ctrl, Diagnostics(profiles=True, dz=5e-3, z_max=0.15, hist=True, hist_z_lo=0.0,
+                                          hist_z_hi=0.05, hist_v_max=3.0, hist_bins=120))
     assert ds.attrs["n_collisions"] > 1e5
     assert ds.attrs["n_guard"] == 0
     e_tot = 60 * 0.3 * 2.5                         # 3/2 T kinetic + T potential per particle
@@ -289,6 +290,17 @@ def test_elastic_static_energy_conservation_and_isotropy():
     assert np.all(np.abs(Tz - Tm) < 5 * ds.T_z_err.values[ok] + 0.02 * Tm)
     slope = np.polyfit(z[ok], np.log(ds.n.values[ok]), 1, w=1 / (ds.n_err.values[ok] / ds.n.values[ok]))[0]
     assert slope == pytest.approx(-ph.g / Tm, rel=0.05)
+    # the layer's velocity histograms are normalised Maxwellians of variance T (m = 1)
+    v = ds.v.values
+    dv = v[1] - v[0]
+    assert ds.attrs["hist_outside"] == 0
+    for name in ("hist_v_x", "hist_v_y", "hist_v_z"):
+        p = ds[name].values
+        assert p.sum() * dv == pytest.approx(1.0, abs=1e-12)
+        m2 = (p * v ** 2).sum() * dv
+        m4 = (p * v ** 4).sum() * dv
+        assert m2 == pytest.approx(Tm, rel=0.03)
+        assert m4 / m2 ** 2 == pytest.approx(3.0, abs=0.15)       # Gaussian kurtosis
 
 
 def test_elastic_energy_drift_series():

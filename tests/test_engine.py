@@ -420,3 +420,19 @@ def test_tournament_tree_matches_argmin():
         ev_t[s] = rng.uniform(0, 1) if rng.uniform() < 0.9 else np.inf
         E.tree_update(s, ev_t, tree, M)
         assert ev_t[tree[1]] == ev_t.min()
+
+
+def test_undamped_driven_gas_is_reported_as_no_steady_state():
+    """e_p = e_w = 1 on a vibrating plate: energy grows without bound. The run must say so."""
+    ph = Physics(N=20, e_p=1.0, e_w=1.0, f=72.648)
+    ds = R.simulate(ph, RunControl(t_warmup=1.0, t_sample=2000.0, dt_sample=1e-2, seed=1, max_cpu_s=60),
+                    Diagnostics(profiles=False))
+    assert ds.attrs["stop_reason"] == "no_steady_state"
+    assert not ds.attrs["steady_state"]
+
+
+def test_dissipative_steady_state_is_not_flagged_as_runaway():
+    ph = Physics(N=50, e_p=0.9, e_w=1.0)
+    ds = R.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),
+                    Diagnostics(profiles=False))
+    assert ds.attrs["stop_reason"] == "t_sample" and ds.attrs["steady_state"]

@@ -21,6 +21,7 @@ from .params import Diagnostics, ParameterError, Physics, RunControl, lattice_si
 N_BATCHES = 256          # sampling is split into this many batches (profile errors, adaptivity)
 MIN_BATCHES = 32         # never stop on target before this many batches
 MAX_CELLS = 4_000_000
+RUNAWAY_FACTOR = 3.0     # kinetic energy up this much over the sample, monotonically: no steady state
 
 
 @dataclass
@@ -246,6 +247,17 @@ def warm_jit():
 
 
 # ---- results -------------------------------------------------------------------------------
+def runaway(e, factor=RUNAWAY_FACTOR):
+    """True if the series ``e`` (kinetic energy per particle, sampled in time) grows without
+    settling: its last quarter's mean exceeds ``factor`` times its first quarter's and each
+    quarter exceeds the one before (a steady state fluctuates; a heated, undamped gas climbs)."""
+    n = e.size // 4
+    if n < 2:
+        return False
+    q = [float(e[k * n:(k + 1) * n].mean()) for k in range(4)]
+    return q[3] > factor * q[0] and q[0] < q[1] < q[2] < q[3]
+
+
 def _budget(S, dt):
     """Mean rate and blocking error of each energy flux from the per-interval series."""
     out = {}
@@ -319,6 +331,10 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             break
         if ctrl.max_cpu_s > 0 and cpu >= ctrl.max_cpu_s:
             stop_reason = "max_cpu_s"
+            break
+        if nb >= MIN_BATCHES and runaway(S_all[: nb * spb, E.S_TZ] + S_all[: nb * spb, E.S_TX]):
+            stop_reason = "no_steady_state"
+            log("stopping: the kinetic energy keeps growing (no steady state, e.g. no dissipation)")
             break
     S_all = S_all[: nb * spb]
     t_s = S_all.shape[0] * dt
@@ -407,7 +423,8 @@ def _dataset(ph, ctrl, diag, st, S, profs, hist, t_s, cpu, wall, trace, stop_rea
         tz2 = S[h:, E.S_TZ].mean()
         ez = math.hypot(stats.blocking_error(S[:h, E.S_TZ])[0], stats.blocking_error(S[h:, E.S_TZ])[0])
         attrs["steady_Tz_halves_sigma"] = float(abs(tz1 - tz2) / ez) if ez else math.nan
-        attrs["steady_state"] = bool(attrs["steady_theta_halves_sigma"] < 4 and attrs["steady_Tz_halves_sigma"] < 4)
+        attrs["steady_state"] = bool(attrs["steady_theta_halves_sigma"] < 4 and attrs["steady_Tz_halves_sigma"] < 4
+                                     and stop_reason != "no_steady_state")
     else:
         attrs["steady_state"] = False
     C = st.C

@@ -46,11 +46,11 @@ defaults:
     z_max: 0.3
   control:
     t_warmup: 20.0
-    t_sample: 600.0
+    t_sample: 3000.0        # the runs are cheap (~1e6 collisions/s): sample long, stop at the target
     dt_sample: 2.0e-3
-    target_rel_err: 0.003
+    target_rel_err: 0.002
     min_t_sample: 60.0
-    max_cpu_s: 100.0
+    max_cpu_s: 120.0
     t_c: 1.0e-7
     progress_s: 30.0
 
@@ -59,19 +59,19 @@ scenes:
     description: "Fig. 1a: T_i(z), sine drive, reflecting side walls (e_w = 1)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
     diagnostics: {profiles: true, budget: true}
-    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+    control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig1b:
     description: "Fig. 1b: T_i(z), sine drive, dissipative side walls (e_p = e_w = 0.95)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.95, e_w: 0.95}
     diagnostics: {profiles: true, budget: true}
-    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+    control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig2:
     description: "Fig. 2: velocity distributions in the layer 0 < z < 5 mm (fig1a system, f = 30 Hz, L = 4.8 cm)"
     physics: {drive: sine, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.9, e_w: 1.0}
     diagnostics: {profiles: true, hist: true, hist_z_lo: 0.0, hist_z_hi: 5.0e-3, hist_v_max: 4.0, hist_bins: 200, budget: true}
-    control: {t_sample: 1000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+    control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig3:
     description: "Fig. 3: theta = T_xy/T_z vs e_p for N = 20, 50 (fig1a geometry, e_w = 1, f matched so T_z is constant)"

@@ -310,3 +310,21 @@ def test_grid_netcdf_units(tmp_path):
     assert np.all(ds["converged"] == 1) and float(ds["residual"].max()) < 1e-12
     sel = ds.sel(e_w=1.0, e_p=0.9).squeeze()
     assert np.allclose(sel["theta"], ds["theta_eq11"].sel(e_p=0.9), rtol=1e-15)
+
+
+def test_qin_kinetic_variant_is_sqrt2_and_still_solves():
+    """qin_model='kinetic' multiplies eq. (13) by sqrt(2) only, and the solver still balances."""
+    kw = dict(N=50, r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, drive="triangle", a=1e-3, f=30.0)
+    q_p = T.Q_in(0.3, kw["N"], kw["drive"], kw["a"], kw["f"])
+    q_k = T.Q_in(0.3, kw["N"], kw["drive"], kw["a"], kw["f"], qin_model="kinetic")
+    assert q_k / q_p == pytest.approx(math.sqrt(2), rel=1e-15)
+    rp = T.solve(**kw)
+    rk = T.solve(**kw, qin_model="kinetic")
+    assert rk.converged and rk.residual < 1e-12
+    assert rk.Q_in == pytest.approx(rk.Q_pp + rk.Q_w, rel=1e-12)
+    assert rk.T_z > rp.T_z and rk.theta < rp.theta       # more input, more vertical heating
+    # with reflecting walls theta is set by eq. (11) alone, whatever the input prefactor
+    r1 = T.solve(**dict(kw, e_w=1.0), qin_model="kinetic")
+    assert r1.theta == pytest.approx(T.solve(**dict(kw, e_w=1.0)).theta, rel=1e-12)
+    with pytest.raises(T.ParameterError):
+        T.solve(**kw, qin_model="other")

@@ -279,8 +279,15 @@ def fig4_data(scene, theory):
     logN = np.log(Nt.astype(float))
     for v in ("T_xy", "T_z"):
         out[f"{v}_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN, th[v].values))
-    units = {k: T_UNITS for k in ("T_xy_md", "T_xy_md_err", "T_z_md", "T_z_md_err", "T_xy_theory", "T_z_theory",
-                                  "T_xy_peak_theory", "T_xy_theory_at_md", "T_z_theory_at_md")}
+    names = ["T_xy_md", "T_xy_md_err", "T_z_md", "T_z_md_err", "T_xy_theory", "T_z_theory",
+             "T_xy_peak_theory", "T_xy_theory_at_md", "T_z_theory_at_md"]
+    if "T_z_kinetic" in th:      # the same model with eq. (13) times sqrt(2) (see theory.py)
+        for v in ("T_xy", "T_z"):
+            out[f"{v}_kinetic_theory"] = ("N_theory", th[f"{v}_kinetic"].values)
+            out[f"{v}_kinetic_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN,
+                                                               th[f"{v}_kinetic"].values))
+            names += [f"{v}_kinetic_theory", f"{v}_kinetic_theory_at_md"]
+    units = {k: T_UNITS for k in names}
     return finish(out, "fig4", units)
 
 
@@ -289,6 +296,10 @@ def plot_fig4(d):
     fig, ax = plt.subplots(figsize=(4.5, 3.6))
     ax.plot(d["N_theory"], d["T_xy_theory"], "-", color="tab:blue", label=r"$T_{xy}$ theory")
     ax.plot(d["N_theory"], d["T_z_theory"], "-", color="tab:red", label=r"$T_z$ theory")
+    if "T_z_kinetic_theory" in d:
+        ax.plot(d["N_theory"], d["T_xy_kinetic_theory"], ":", color="tab:blue", lw=1)
+        ax.plot(d["N_theory"], d["T_z_kinetic_theory"], ":", color="tab:red", lw=1,
+                label=r"theory, eq. (13)$\times\sqrt{2}$")
     ax.errorbar(d["N"], d["T_xy_md"], yerr=d["T_xy_md_err"], fmt="o", color="tab:blue", ms=4, label=r"$T_{xy}$ MD")
     ax.errorbar(d["N"], d["T_z_md"], yerr=d["T_z_md_err"], fmt="s", color="tab:red", ms=4, label=r"$T_z$ MD")
     ax.axvline(float(d["N_peak_theory"]), color="tab:blue", lw=0.6, ls=":")
@@ -299,6 +310,9 @@ def plot_fig4(d):
     ins = ax.inset_axes([0.45, 0.35, 0.3, 0.3])
     ins.loglog(d["N_theory"], d["T_xy_theory"], "-", color="tab:blue")
     ins.loglog(d["N_theory"], d["T_z_theory"], "-", color="tab:red")
+    if "T_z_kinetic_theory" in d:
+        ins.loglog(d["N_theory"], d["T_xy_kinetic_theory"], ":", color="tab:blue", lw=0.8)
+        ins.loglog(d["N_theory"], d["T_z_kinetic_theory"], ":", color="tab:red", lw=0.8)
     ins.loglog(d["N"], d["T_xy_md"], "o", color="tab:blue", ms=2)
     ins.loglog(d["N"], d["T_z_md"], "s", color="tab:red", ms=2)
     ins.tick_params(labelsize=6)

@@ -194,7 +194,19 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05) -> str:
         L += ["", f"- Paper: MD compares very well with the model. Ours: {sum(ok_all)}/{len(ok_all)} values agree: "
               f"{_verdict(sum(ok_all) >= 0.8 * len(ok_all))}",
               f"- Paper: T_xy first increases with N, then decreases. Model peak at N ≈ {Np:g}; MD maximum at N = {Nmd:g} "
-              f"(interior of the MD range {Ns[0]}–{Ns[-1]}: {'yes' if interior else 'no'}): {_verdict(interior)}", ""]
+              f"(interior of the MD range {Ns[0]}–{Ns[-1]}: {'yes' if interior else 'no'}): {_verdict(interior)}"]
+        if "T_z_kinetic_theory_at_md" in d:
+            big = sub["N"].values >= 20
+            devs = {v: (sub[v].values / d[f"{v}_kinetic_theory_at_md"].sel(N=sub["N"].values).values - 1)
+                    for v in ("T_xy", "T_z")}
+            L += [f"- Not in the paper: with eq. (13) times sqrt(2) (the Maxwellian flux n(0) sqrt(T_z/2π) at the "
+                  f"plate, as eq. (12) uses at the walls; dotted lines) the deviations at N ≥ 20 are "
+                  f"T_xy {devs['T_xy'][big].min():+.1%} … {devs['T_xy'][big].max():+.1%}, "
+                  f"T_z {devs['T_z'][big].min():+.1%} … {devs['T_z'][big].max():+.1%}, against "
+                  f"T_xy {sub['rel_dev_T_xy'].values[big].min():+.1%} … {sub['rel_dev_T_xy'].values[big].max():+.1%}, "
+                  f"T_z {sub['rel_dev_T_z'].values[big].min():+.1%} … {sub['rel_dev_T_z'].values[big].max():+.1%} "
+                  f"with eq. (13) as printed."]
+        L += [""]
     if "fig5" in figs:
         d = figs["fig5"]
         L += ["## Fig. 5 — energy fluxes vs the model at the measured temperatures (not in the paper)", "",

@@ -87,7 +87,15 @@ except Exception:  # pragma: no cover - standalone use of this module
 G_DEFAULT = 9.81
 DRIVES = ("sine", "triangle")
 PSI_MODELS = ("exact", "unity")
-KINETIC_QIN_FACTOR = math.sqrt(2.0)  # Q_in(kinetic flux n0 sqrt(T/2pi)) / Q_in(eq. 13); not applied
+KINETIC_QIN_FACTOR = math.sqrt(2.0)  # Q_in(kinetic flux n0 sqrt(T/2pi)) / Q_in(eq. 13)
+QIN_MODELS = ("paper", "kinetic")   # eq. (13) as printed | times KINETIC_QIN_FACTOR (not the default)
+
+
+def qin_factor(qin_model):
+    """1 for eq. (13) as printed ('paper'), sqrt(2) for the kinetic plate flux ('kinetic')."""
+    if qin_model not in QIN_MODELS:
+        raise ParameterError("qin_model", f"unknown qin_model {qin_model!r}; choose one of {QIN_MODELS}")
+    return 1.0 if qin_model == "paper" else KINETIC_QIN_FACTOR
 
 
 class TheoryError(ValueError):
@@ -331,15 +339,16 @@ def Q_w(T_xy, N, L, e_w):
     return 4.0 * (1 - e_w**2) * N * np.asarray(T_xy, dtype=float) ** 1.5 / (L * math.sqrt(2 * math.pi))
 
 
-def Q_in(T_z, N, drive, a, f, g=G_DEFAULT, psi_model="exact"):
-    """Eq. (13): 2 N g u^2 psi(gamma) / sqrt(pi T_z)."""
+def Q_in(T_z, N, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
+    """Eq. (13): 2 N g u^2 psi(gamma) / sqrt(pi T_z) (times sqrt(2) for qin_model='kinetic')."""
     u = plate_speed(drive, a, f)
-    return 2.0 * N * g * u**2 * psi(gamma_of(T_z, u), drive, psi_model) / np.sqrt(math.pi * np.asarray(T_z))
+    return (qin_factor(qin_model) * 2.0 * N * g * u**2 * psi(gamma_of(T_z, u), drive, psi_model)
+            / np.sqrt(math.pi * np.asarray(T_z)))
 
 
-def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact"):
+def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
     """All four fluxes (dict) at given temperatures."""
-    return {"Q_in": Q_in(T_z, N, drive, a, f, g, psi_model), "Q_pp": Q_pp(T_xy, T_z, N, r_p, L, e_p, g),
+    return {"Q_in": Q_in(T_z, N, drive, a, f, g, psi_model, qin_model), "Q_pp": Q_pp(T_xy, T_z, N, r_p, L, e_p, g),
             "Q_w": Q_w(T_xy, N, L, e_w), "Q_z": Q_z(T_xy, T_z, N, r_p, L, e_p, g)}
 
 
@@ -875,7 +884,7 @@ def _gamma_from_F(Fv, Lam0_over_F, drive, psi_model):
     return gm, float(psi(gm, drive, psi_model))
 
 
-def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact"):
+def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
     """Solve eqs. (4) Q_in = Q_pp + Q_w and (5) Q_in = Q_z for (T_xy, T_z).
 
     Reduction: eq. (5) gives T_z = K0 psi(gamma)/F(theta), K0 = 2 N g u^2 / (sqrt(pi)(1+e_p) C),
@@ -890,8 +899,9 @@ def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact"):
     if u == 0:
         raise TheoryError("no energy input (a = 0 or f = 0): no stationary solution with T > 0")
     C = _pp_prefactor(N, r_p, L, g)
-    K0 = 2.0 * N * g * u * u / (math.sqrt(math.pi) * (1 + e_p) * C)
-    Lam0 = 4.0 * L * L / (math.pi * (1 + e_p) * N * r_p * r_p)
+    kq = qin_factor(qin_model)     # Q_in's prefactor enters K0 and Lam0 = 2 K0 / u^2 linearly
+    K0 = kq * 2.0 * N * g * u * u / (math.sqrt(math.pi) * (1 + e_p) * C)
+    Lam0 = kq * 4.0 * L * L / (math.pi * (1 + e_p) * N * r_p * r_p)
     W = 4.0 * (1 - e_w**2) * N / (L * math.sqrt(2 * math.pi))
     eps = 1.0 - e_p
     th11 = _theta11_scalar(e_p)
@@ -918,7 +928,7 @@ def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact"):
         raise TheoryError("no stationary solution: e_p = 1 and e_w = 1 dissipate no energy (T_z -> oo)")
     T_z = 0.5 * u * u * gm * gm
     T_xy = th * T_z
-    q = fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model)
+    q = fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, qin_model)
     q = {k: float(v) for k, v in q.items()}
     res = max(abs(q["Q_in"] - q["Q_pp"] - q["Q_w"]), abs(q["Q_in"] - q["Q_z"])) / q["Q_in"]
     ok = bool(np.isfinite(res) and res < 1e-9 and T_z > 0)
@@ -975,6 +985,9 @@ _ATTRS = {
 }
 
 
+KINETIC_NAMES = ("T_xy", "T_z", "theta", "Q_in")   # also written with qin_model='kinetic'
+
+
 def theory_grid(psi_model="exact", **lists):
     """Model predictions on the cartesian product of the given parameter lists (xarray.Dataset).
 
@@ -999,7 +1012,7 @@ def theory_grid(psi_model="exact", **lists):
     dims = list(axes)
     shape = tuple(len(axes[k]) for k in dims)
     names = ("T_xy", "T_z", "theta", "gamma", "psi", "Q_in", "Q_pp", "Q_w", "Q_z", "residual")
-    data = {k: np.full(shape, np.nan) for k in names}
+    data = {k: np.full(shape, np.nan) for k in names + tuple(k + "_kinetic" for k in KINETIC_NAMES)}
     conv = np.zeros(shape, dtype=np.int8)
     for idx in itertools.product(*(range(n) for n in shape)):
         pt = dict(defaults)
@@ -1012,6 +1025,9 @@ def theory_grid(psi_model="exact", **lists):
         for k in names:
             data[k][idx] = getattr(r, k)
         conv[idx] = int(r.converged)
+        rk = solve(**pt, psi_model=psi_model, qin_model="kinetic")
+        for k in KINETIC_NAMES:
+            data[k + "_kinetic"][idx] = getattr(rk, k)
     coords = {k: np.asarray(axes[k], dtype=object if k == "drive" else float) for k in dims}
     if "N" in coords:
         coords["N"] = coords["N"].astype(float)
@@ -1027,6 +1043,9 @@ def theory_grid(psi_model="exact", **lists):
     for k in list(ds.variables):
         if k in _ATTRS:
             ds[k].attrs["units"], ds[k].attrs["long_name"] = _ATTRS[k]
+        elif k.endswith("_kinetic") and k[:-8] in _ATTRS:
+            u, ln = _ATTRS[k[:-8]]
+            ds[k].attrs["units"], ds[k].attrs["long_name"] = u, ln + " (eq. 13 times sqrt(2): kinetic plate flux)"
     ds.attrs.update({"title": "van der Meer & Reimann model: eqs. (4), (5), (8)-(13)", "psi_model": psi_model,
                      "Conventions": "CF-1.8"})
     return ds

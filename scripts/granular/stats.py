@@ -2,59 +2,104 @@
 
 ``blocking_error`` is the automated blocking method (Flyvbjerg & Petersen 1989, with the
 plateau chosen by Jonsson's test, Phys. Rev. E 98, 043304 (2018)): the series is repeatedly
-averaged in pairs; at the first blocking level where the remaining lag-1 correlations are
-consistent with zero (a chi-square test on Jonsson's M_j statistic), the naive error of the
-blocked series is the error of the mean.
+averaged in pairs; the first blocking level where the remaining lag-1 correlations are
+consistent with zero (a chi-square test on Jonsson's M_j statistic, level alpha) is the plateau.
+
+At that level we do NOT take the plain naive error of the blocks (Jonsson's estimate) but
+correct it for the lag-1 correlation ``rho_k`` that is still left between neighbouring blocks:
+``var = s_k / (n_k - 1) * max(1 + 2 rho_k', 1)``, with ``rho_k' = rho_k + (1 + 3 rho_k) / n_k``
+(the Marriott-Pope bias of a lag-1 autocorrelation estimated around the sample mean). Why: the
+test has little power; it accepts the first level where ``n_k rho_k^2`` is not significant, i.e.
+``rho_k`` up to ~2/sqrt(n_k), and the plain estimate then misses the factor ``1 + 2 rho_k``. At
+block sizes beyond the exponential correlation time the block means are correlated at lag 1
+only (higher lags decay like exp(-B/tau)), so the lag-1 term is the missing piece. Measured on
+AR(1) series (400 realisations each; ratio <err^2> / exact variance of the mean, +- its SE):
+
+    phi   n      Jonsson (correct=False)   this (correct=True)
+    0.0   2^14   1.001 +- 0.001            1.008 +- 0.001
+    0.5   2^14   0.900 +- 0.003            1.008 +- 0.003
+    0.9   2^14   0.825 +- 0.006            1.021 +- 0.008
+    0.99  2^14   0.652 +- 0.008            1.008 +- 0.016
+    0.99  2^16   0.760 +- 0.007            1.008 +- 0.009
+
+The alternatives were worse: taking the plain estimate one level above the plateau (0.91 at
+phi = 0.9, 0.81 at phi = 0.99), or a stricter test (alpha = 0.1: 0.86, 0.71; alpha = 0.5:
+0.84, 0.75 and much noisier). The floor at 1 means the correction never lowers the error below
+the classic blocking value (conservative for anti-correlated blocks; +0.8 % in variance on
+white noise). tests/test_stats.py checks the recovery and that the naive and the uncorrected
+estimators fail the same check.
+
+Every sample is used: a level with an odd number of blocks drops its OLDEST block before
+pairing (earlier versions kept only the last 2^floor(log2 n) samples); the estimate at level k
+refers to the n_k 2^k samples used there and is rescaled to the full length.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy import stats as _st
 
 
-def blocking_error(x, alpha: float = 0.01):
+def blocking_levels(x):
+    """The blocking curve of ``x``: per level k (block size 2^k), arrays ``(n, s, gamma, used)``:
+    number of blocks, their variance (around the level's mean, divided by n), lag-1
+    autocovariance (divided by n), and the number of original samples they cover."""
+    y = np.asarray(x, dtype=float).copy()
+    ns, ss, gs, used = [], [], [], []
+    size = 1
+    while y.size >= 2:
+        n = y.size
+        dy = y - y.mean()
+        ns.append(n)
+        ss.append(float(np.dot(dy, dy)) / n)
+        gs.append(float(np.dot(dy[:-1], dy[1:])) / n)
+        used.append(n * size)
+        if n % 2:
+            y = y[1:]                      # drop the oldest block so the rest pairs up
+        y = 0.5 * (y[0::2] + y[1::2])
+        size *= 2
+    return np.array(ns, dtype=float), np.array(ss), np.array(gs), np.array(used, dtype=float)
+
+
+def blocking_error(x, alpha: float = 0.01, correct: bool = True, min_blocks: int = 32):
     """Standard error of mean(x) for a stationary, correlated series ``x``.
 
-    Returns ``(err, plateau)``: ``plateau`` is False when no blocking level passed the test
-    (the series is too short for its correlation time) and ``err`` is then the largest-level
-    estimate, which is a lower bound. Uses the last 2^d samples (d = floor(log2 n)), rescaled to
-    the full length. Needs at least 8 samples (else ``nan``).
+    Returns ``(err, plateau)``. ``plateau`` is True only if the test passed at a level with at
+    least ``min_blocks`` blocks: with fewer, the test has no power (a lag-1 correlation of 0.3
+    among 24 blocks passes), so a "plateau" there means the series is too short for its
+    correlation time; ``err`` is then still that level's estimate, but likely too small. When no
+    level passes, ``err`` is the next-to-largest level's estimate (a lower bound).
+    ``correct=False`` gives Jonsson's plain estimate at the plateau (biased low, see the module
+    docstring). Needs at least 8 samples (else ``nan``).
     """
     x = np.asarray(x, dtype=float)
     n_all = x.size
     if n_all < 8:
         return math.nan, False
-    d = int(math.floor(math.log2(n_all)))
-    y = x[n_all - 2 ** d:].copy()
-    mu = y.mean()
-    s = np.empty(d)
-    gam = np.empty(d)
-    for lvl in range(d):
-        n = y.size
-        dy = y - mu
-        s[lvl] = np.dot(dy, dy) / n
-        gam[lvl] = np.dot(dy[:-1], dy[1:]) / n if n > 1 else 0.0
-        y = 0.5 * (y[0::2] + y[1::2]) if n > 1 else y
-    n_lvl = 2.0 ** np.arange(d, 0, -1)           # samples at each level
+    n, s, gam, used = blocking_levels(x)
+    d = n.size
     with np.errstate(divide="ignore", invalid="ignore"):
-        terms = n_lvl * (gam / s) ** 2
+        terms = n * (gam / s) ** 2
     terms = np.where(np.isfinite(terms), terms, 0.0)
     M = np.cumsum(terms[::-1])[::-1]
-    q = _st.chi2.ppf(1.0 - alpha, d - np.arange(d))  # M_j ~ chi^2 with d - j dof if uncorrelated
+    from scipy.stats import chi2     # imported here: scipy.stats costs ~0.5 s at start-up
+    q = chi2.ppf(1.0 - alpha, d - np.arange(d))  # M_j ~ chi^2 with d - j dof if uncorrelated
     plateau = False
-    k = d - 1
-    for lvl in range(d - 1):          # the last level (2 samples) cannot be judged
+    k = d - 2                         # the last level (2 blocks) cannot be judged nor used
+    for lvl in range(d - 1):
         if M[lvl] < q[lvl]:
             k = lvl
-            plateau = True
+            plateau = bool(n[lvl] >= min_blocks)
             break
-    err = math.sqrt(s[k] / (n_lvl[k] - 1.0)) if n_lvl[k] > 1 else math.nan
-    err *= math.sqrt(2 ** d / n_all)              # the full series is this much longer
     if s[k] == 0.0:
-        err = 0.0
-    return float(err), plateau
+        return 0.0, plateau
+    var = s[k] / (n[k] - 1.0)
+    if correct:
+        rho = gam[k] / s[k]
+        rho += (1.0 + 3.0 * rho) / n[k]
+        var *= max(1.0 + 2.0 * rho, 1.0)
+    var *= used[k] / n_all                    # level k covers used[k] of the n_all samples
+    return float(math.sqrt(var)), plateau
 
 
 def naive_error(x):

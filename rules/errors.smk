@@ -1,0 +1,86 @@
+# Error against run time (issue 6): the theory's accuracy table, the work-precision figure and the
+# cost table. Included at the end of the Snakefile (uses PLAN, RESULTS, FIGURES, FIGS, FIGURE_SCENES).
+#
+#   theory_accuracy   results/theory/accuracy.nc          F, G error and time per method
+#   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc
+#   cost_table        paper_figures/COST.md               (terminal target) + results/cost.json
+include: "errors_common.smk"  # ERRORS, ERRORS_VERSION, error_scene_runs, cost_jobs
+
+
+rule theory_accuracy:
+    """Accuracy and cost of F and G (eqs. 8, 10) per evaluation method (scripts/theory_accuracy.py)."""
+    output:
+        f"{RESULTS}/theory/accuracy.nc",
+    params:
+        quick=bool(ERRORS["theory_accuracy_quick"]),
+        theory_version=THEORY_VERSION,
+    log:
+        f"{RESULTS}/logs/theory_accuracy.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/theory_accuracy.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/run_theory_accuracy.py"
+
+
+rule error_vs_runtime:
+    """Work-precision figure: theta's relative error vs CPU time per scene; F, G error vs time per method."""
+    input:
+        runs=sorted({p for ps in error_scene_runs().values() for p in ps}),
+        accuracy=rules.theory_accuracy.output[0],
+    output:
+        pdf=report(f"{FIGURES}/error_vs_runtime.pdf", caption="../scripts/report/error_vs_runtime.rst",
+                   category="Figures"),
+        png=report(f"{FIGURES}/error_vs_runtime.png", caption="../scripts/report/error_vs_runtime.rst",
+                   category="Figures"),
+        data=f"{RESULTS}/figures/error_vs_runtime.nc",
+    params:
+        scene_runs=error_scene_runs(),
+        points_per_decade=int(ERRORS["points_per_decade"]),
+        code_version=ERRORS_VERSION,
+    log:
+        f"{RESULTS}/logs/error_vs_runtime.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/error_vs_runtime.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/plot_error_vs_runtime.py"
+
+
+rule cost_table:
+    """CPU time and peak memory per rule and per figure from the benchmark files (runs last)."""
+    input:
+        figures=expand(f"{FIGURES}/{{fig}}.pdf", fig=FIGS + ["error_vs_runtime"]),
+        summary=f"{RESULTS}/summary.csv",
+        other=lambda w: globals().get("VALIDATION_OUTPUTS", []),  # rules/validation.smk, if included
+    output:
+        md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),
+        data=f"{RESULTS}/cost.json",
+    params:
+        jobs=cost_jobs()[0],
+        groups=cost_jobs()[1],
+        benchmarks=f"{RESULTS}/benchmarks",  # other rule files' benchmarks found there join the total
+        planned_dirs=["simulate", "aggregate", "theory", "cost_table"],
+        code_version=ERRORS_VERSION,
+    log:
+        f"{RESULTS}/logs/cost_table.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/cost_table.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/cost_table.py"

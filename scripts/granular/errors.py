@@ -1,0 +1,276 @@
+"""Error against cost: the work-precision figure and the cost table (issue 6). No snakemake import.
+
+* :func:`error_vs_runtime_data` reads the per-batch error trace of run files (``trace_cpu_time``,
+  ``trace_theta_rel_err``, ``trace_sim_time``; written by :mod:`granular.run`) and the theory's
+  accuracy table (``scripts/theory_accuracy.py``: dims ``method``; ``max_rel_error``,
+  ``max_rel_error_F``, ``max_rel_error_G``, ``time_per_eval_s``), and returns exactly the plotted
+  series; :func:`plot_error_vs_runtime` draws them.
+* :func:`read_benchmarks` / :func:`cost_tables` / :func:`cost_markdown` turn Snakemake's benchmark
+  files (TSV: ``s``, ``h:m:s``, ``max_rss``, ..., ``cpu_time``) into CPU time and peak memory per
+  rule and per figure (summed over the jobs of its dependency cone).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .io import annotate, provenance
+
+POINTS_PER_DECADE = 8      # the trace has one point per batch (linear in time): thinned for log axes
+FIRST_BATCH = 32           # = granular.run.MIN_BATCHES: before it the running error is not trusted
+                           # (the run never stops on target there); the figure starts at that batch
+
+
+# --------------------------------------------------------------------------- traces
+def thin_log(t, per_decade: int = POINTS_PER_DECADE):
+    """Indices of the positive, finite ``t`` (increasing) that are closest to log-spaced targets,
+    always keeping the last point. ``per_decade`` targets per decade; duplicates removed."""
+    t = np.asarray(t, dtype=float)
+    ok = np.flatnonzero(np.isfinite(t) & (t > 0))
+    if ok.size == 0:
+        return ok
+    lo, hi = math.log10(t[ok[0]]), math.log10(t[ok[-1]])
+    n = max(2, int(math.ceil((hi - lo) * per_decade)) + 1)
+    targets = np.logspace(lo, hi, n)
+    pos = np.searchsorted(t[ok], targets).clip(0, ok.size - 1)
+    prev = (pos - 1).clip(0)
+    nearer = np.abs(np.log(t[ok][prev]) - np.log(targets)) < np.abs(np.log(t[ok][pos]) - np.log(targets))
+    idx = np.unique(np.where(nearer, prev, pos))
+    return ok[np.union1d(idx, [ok.size - 1])]
+
+
+def trace_of(run, first: int = FIRST_BATCH):
+    """(cpu s, relative error of theta, simulated s) of a run's trace from batch ``first`` on (all
+    of it if shorter), where all are usable."""
+    cpu = np.asarray(run["trace_cpu_time"].values, dtype=float)
+    rel = np.asarray(run["trace_theta_rel_err"].values, dtype=float)
+    sim = np.asarray(run["trace_sim_time"].values, dtype=float)
+    ok = np.isfinite(cpu) & (cpu > 0) & np.isfinite(rel) & (rel > 0)
+    if cpu.size > first:
+        ok[: first - 1] = False
+    return cpu[ok], rel[ok], sim[ok]
+
+
+def loglog_slope(x, y, last_decades: float = 1.0):
+    """Least-squares slope of log y against log x over the last ``last_decades`` of x (nan if < 3
+    points)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size == 0:
+        return math.nan
+    sel = x >= x[-1] / 10 ** last_decades
+    if sel.sum() < 3:
+        return math.nan
+    return float(np.polyfit(np.log(x[sel]), np.log(y[sel]), 1)[0])
+
+
+def representative(runs: dict):
+    """The median-cost run of a scene (by ``cpu_time_s``; ties broken by name)."""
+    keys = sorted(runs, key=lambda k: (float(runs[k].attrs.get("cpu_time_s", 0.0)), k))
+    return keys[(len(keys) - 1) // 2]
+
+
+def error_vs_runtime_data(scene_runs: dict, runs: dict, accuracy, per_decade: int = POINTS_PER_DECADE):
+    """The plotted series of the work-precision figure.
+
+    ``scene_runs``: scene -> list of run keys; ``runs``: run key -> opened run dataset;
+    ``accuracy``: the theory-accuracy dataset. Returns an ``xarray.Dataset`` with
+    (a) per scene the thinned trace of its representative run (dims ``scene``, ``point``; NaN
+    padded), its key, stop reason, target, the fitted log-log slope of its trace, and every run's
+    final (CPU time, relative error) (dims ``run``); the 1/sqrt(t) reference line through the
+    representative runs' geometric-mean end point; (b) per theory method the max relative error of
+    F, G and the time per evaluation.
+    """
+    import xarray as xr
+
+    scenes = [s for s in scene_runs if scene_runs[s]]
+    reps, traces = [], []
+    for s in scenes:
+        k = representative({key: runs[key] for key in scene_runs[s]})
+        cpu, rel, sim = trace_of(runs[k])
+        i = thin_log(cpu, per_decade)
+        reps.append(k)
+        traces.append((cpu[i], rel[i], sim[i], loglog_slope(cpu, rel), runs[k]))
+    npt = max([t[0].size for t in traces] + [1])
+
+    def pad(a):
+        return np.concatenate([a, np.full(npt - a.size, np.nan)])
+
+    ds = xr.Dataset(coords={"scene": np.array(scenes, dtype=str), "point": np.arange(npt)})
+    ds["cpu_time"] = (("scene", "point"), np.array([pad(t[0]) for t in traces]).reshape(len(scenes), npt))
+    ds["theta_rel_err"] = (("scene", "point"), np.array([pad(t[1]) for t in traces]).reshape(len(scenes), npt))
+    ds["sim_time"] = (("scene", "point"), np.array([pad(t[2]) for t in traces]).reshape(len(scenes), npt))
+    ds["run_key"] = ("scene", np.array(reps, dtype=str))
+    ds["stop_reason"] = ("scene", np.array([str(t[4].attrs.get("stop_reason", "")) for t in traces], dtype=str))
+    ds["target_rel_err"] = ("scene", np.array([float(t[4].attrs.get("target_rel_err", 0.0)) for t in traces]))
+    ds["trace_slope"] = ("scene", np.array([t[3] for t in traces], dtype=float))
+    # every run's end point, per scene (a shared run appears under each scene using it)
+    rs, rk, rc, rr = [], [], [], []
+    for s in scenes:
+        for key in scene_runs[s]:
+            r = runs[key]
+            rs.append(s), rk.append(key)
+            rc.append(float(r.attrs["cpu_time_s"]))
+            rr.append(abs(float(r["theta_err"]) / float(r["theta"])))
+    ds = ds.assign_coords(run=np.arange(len(rk)))
+    ds["run_scene"] = ("run", np.array(rs, dtype=str))
+    ds["run_run_key"] = ("run", np.array(rk, dtype=str))
+    ds["run_cpu_time"] = ("run", np.array(rc, dtype=float))
+    ds["run_theta_rel_err"] = ("run", np.array(rr, dtype=float))
+    # reference line err = c / sqrt(t) through the geometric mean of the representative end points
+    ends = [(t[0][-1], t[1][-1]) for t in traces if t[0].size]
+    if ends:
+        c = math.exp(np.mean([math.log(e) + 0.5 * math.log(t) for t, e in ends]))
+        lo = min(np.nanmin(t[0]) for t in traces if t[0].size)
+        hi = max(np.nanmax(t[0]) for t in traces if t[0].size)
+        tref = np.geomspace(lo, hi, 2) if hi > lo else np.array([lo, lo * 10])
+    else:
+        c, tref = math.nan, np.array([1e-3, 1.0])
+    ds = ds.assign_coords(ref_point=np.arange(tref.size))
+    ds["ref_cpu_time"] = ("ref_point", tref)
+    ds["ref_theta_rel_err"] = ("ref_point", c / np.sqrt(tref))
+    # (b) theory
+    acc = accuracy
+    ds = ds.assign_coords(method=np.array([str(m) for m in acc["method"].values], dtype=str))
+    for v in ("max_rel_error", "max_rel_error_F", "max_rel_error_G", "time_per_eval_s"):
+        ds[v] = ("method", np.asarray(acc[v].values, dtype=float))
+    units = {"cpu_time": "s", "sim_time": "s", "ref_cpu_time": "s", "run_cpu_time": "s", "time_per_eval_s": "s",
+             "theta_rel_err": "1", "ref_theta_rel_err": "1", "run_theta_rel_err": "1", "target_rel_err": "1",
+             "trace_slope": "1", "max_rel_error": "1", "max_rel_error_F": "1", "max_rel_error_G": "1"}
+    for k, u in units.items():
+        ds[k].attrs["units"] = u
+    ds["cpu_time"].attrs["long_name"] = "CPU time of the event loop at the trace point (log-thinned)"
+    ds["theta_rel_err"].attrs["long_name"] = "running relative standard error of theta (blocking)"
+    ds["trace_slope"].attrs["long_name"] = "d log(rel err) / d log(cpu time) over the trace's last decade"
+    ds["ref_theta_rel_err"].attrs["long_name"] = "reference c / sqrt(cpu time)"
+    ds = annotate(ds)
+    ds.attrs.update({"figure": "error_vs_runtime", "points_per_decade": per_decade, "first_batch": FIRST_BATCH,
+                     "representative": "median-cost run of each scene (cpu_time_s)", **provenance()})
+    return ds
+
+
+def plot_error_vs_runtime(d):
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, s in enumerate(d["scene"].values):
+        c = colours[i % len(colours)]
+        e = d.sel(scene=s)
+        ax.plot(e["cpu_time"], e["theta_rel_err"], "-", color=c, lw=1.3,
+                label=f"{s} ({e['stop_reason'].item()})")
+        m = d["run_scene"].values == s
+        ax.plot(d["run_cpu_time"].values[m], d["run_theta_rel_err"].values[m], "o", color=c, ms=3, alpha=0.6)
+    ax.plot(d["ref_cpu_time"], d["ref_theta_rel_err"], "k--", lw=1, label=r"$\propto t^{-1/2}$")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())      # short ranges: no overlapping minor labels
+    ax.set_xlabel("CPU time of the event loop [s]")
+    ax.set_ylabel(r"relative error of $\theta$")
+    ax.set_title("(a) MD: lines = median-cost run per scene, dots = every run", fontsize=8)
+    ax.legend(fontsize=6, frameon=False)
+    eps = np.finfo(float).eps
+    for v, mk, lab in (("max_rel_error_F", "o", "F"), ("max_rel_error_G", "s", "G")):
+        y = np.maximum(d[v].values, eps / 2)
+        bx.plot(d["time_per_eval_s"].values, y, mk, mfc="none", label=lab)
+    for t, y, name in zip(d["time_per_eval_s"].values, np.maximum(d["max_rel_error"].values, eps / 2),
+                          d["method"].values):
+        bx.annotate(str(name).replace("gauss_", "").replace("_", " "), (t, y), fontsize=5,
+                    xytext=(3, 2), textcoords="offset points")
+    bx.axhline(eps, color="0.6", lw=0.8, ls=":")
+    bx.set_xscale("log")
+    bx.set_yscale("log")
+    bx.set_xlabel("time per (F, G) evaluation [s]")
+    bx.set_ylabel("max relative error")
+    bx.set_title("(b) theory: collision integrals F, G (eqs. 8, 10)", fontsize=8)
+    bx.legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- cost table
+def read_benchmark(path):
+    """One Snakemake benchmark TSV as a dict of floats (mean over repeats), or None if missing."""
+    import pandas as pd
+    p = Path(path)
+    if not p.exists():
+        return None
+    df = pd.read_csv(p, sep="\t")
+    out = {}
+    for col in ("s", "cpu_time", "max_rss", "max_uss", "max_pss", "max_vms", "mean_load"):
+        if col in df:
+            v = pd.to_numeric(df[col], errors="coerce")
+            out[col] = float(v.mean()) if v.notna().any() else math.nan
+    return out
+
+
+def other_benchmarks(bench_dir, jobs: dict, skip=("simulate", "aggregate", "theory", "cost_table")):
+    """Benchmark files under ``bench_dir`` that no job of ``jobs`` names (rules of other rule files,
+    e.g. rules/validation.smk), skipping the folders the plan owns (stale runs of old configs):
+    job id = path without .tsv, rule = its first component."""
+    root = Path(bench_dir)
+    known = {str(Path(v["benchmark"])) for v in jobs.values()}
+    out = {}
+    for p in sorted(root.rglob("*.tsv")) if root.is_dir() else []:
+        rel = p.relative_to(root).with_suffix("").as_posix()
+        if str(p) not in known and rel.split("/")[0] not in skip:
+            out[rel] = {"rule": rel.split("/")[0], "benchmark": str(p)}
+    return out
+
+
+def cost_tables(jobs: dict, groups: dict):
+    """``jobs``: job id -> {"rule": name, "benchmark": path}; ``groups``: figure/target -> list of
+    job ids in its dependency cone. Returns a dict with per-rule, per-group and total sums of
+    CPU time [s] and wall time [s], the peak RSS [MB] (max over the jobs) and missing benchmarks."""
+    bench = {j: read_benchmark(v["benchmark"]) for j, v in jobs.items()}
+    missing = sorted(j for j, b in bench.items() if b is None)
+
+    def summarise(ids):
+        have = [bench[j] for j in ids if bench.get(j) is not None]
+        nan0 = lambda x: 0.0 if x is None or not math.isfinite(x) else x  # noqa: E731
+        return {"jobs": len(ids), "measured": len(have),
+                "cpu_time_s": float(sum(nan0(b.get("cpu_time")) for b in have)),
+                "wall_time_s": float(sum(nan0(b.get("s")) for b in have)),
+                "max_rss_mb": float(max([nan0(b.get("max_rss")) for b in have] or [0.0]))}
+
+    rules = sorted({v["rule"] for v in jobs.values()})
+    per_rule = {r: summarise([j for j, v in jobs.items() if v["rule"] == r]) for r in rules}
+    per_group = {g: summarise(ids) for g, ids in groups.items()}
+    total = summarise(list(jobs))
+    longest = max([b["s"] for b in bench.values() if b is not None and math.isfinite(b.get("s", math.nan))] or [0.0])
+    total["wall_time_2cores_estimate_s"] = float(max(total["wall_time_s"] / 2.0, longest))
+    return {"per_rule": per_rule, "per_figure": per_group, "total": total, "missing": missing,
+            "jobs": {j: {**jobs[j], **(bench[j] or {})} for j in jobs}}
+
+
+def _fmt_s(x):
+    return f"{x:,.1f}" if x < 1e4 else f"{x:,.0f}"
+
+
+def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
+    tot = t["total"]
+    lines = [f"# {title}", "",
+             "From Snakemake's benchmark files (`results/benchmarks/**.tsv`, one per job): `cpu_time` "
+             "(user + system CPU seconds of the job's processes), `s` (wall seconds), `max_rss` (peak "
+             "resident memory, MB). Per figure: summed over the jobs of its dependency cone (the shared "
+             "numba_cache job and shared runs count in every figure that needs them, so the figure rows "
+             "do not add up to the total).", "",
+             f"**Total: {tot['measured']} of {tot['jobs']} jobs measured, CPU time {_fmt_s(tot['cpu_time_s'])} s "
+             f"({tot['cpu_time_s'] / 3600:.2f} h), wall time summed over jobs {_fmt_s(tot['wall_time_s'])} s, "
+             f"peak memory of any job {tot['max_rss_mb']:.0f} MB. On 2 cores: about "
+             f"{_fmt_s(tot['wall_time_2cores_estimate_s'])} s ({tot['wall_time_2cores_estimate_s'] / 60:.1f} min) "
+             "(max of summed wall time / 2 and the longest job; Snakemake's own overhead not included).**", ""]
+    for head, key in (("Per figure / target", "per_figure"), ("Per rule", "per_rule")):
+        lines += [f"## {head}", "", "| | jobs | CPU time [s] | wall time [s] | peak RSS [MB] |",
+                  "|---|---:|---:|---:|---:|"]
+        for name, r in t[key].items():
+            meas = "" if r["measured"] == r["jobs"] else f" ({r['measured']} measured)"
+            lines.append(f"| `{name}` | {r['jobs']}{meas} | {_fmt_s(r['cpu_time_s'])} | {_fmt_s(r['wall_time_s'])} "
+                         f"| {r['max_rss_mb']:.0f} |")
+        lines.append("")
+    if t["missing"]:
+        lines += ["## Missing benchmarks", "", "Jobs without a benchmark file (not run in this results/ tree):", ""]
+        lines += [f"* `{j}`" for j in t["missing"]] + [""]
+    return "\n".join(lines)

@@ -1,0 +1,78 @@
+"""granular.errors: log thinning of the error trace, the work-precision data, the cost table."""
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from granular import errors as ER
+
+
+def test_thin_log_is_log_spaced_and_keeps_the_ends():
+    t = np.arange(1, 257) * 0.5                  # a run's trace: one point per batch, linear in time
+    i = ER.thin_log(t, per_decade=8)
+    assert i[0] == 0 and i[-1] == t.size - 1
+    assert np.all(np.diff(i) > 0)
+    steps = np.diff(np.log10(t[i]))[t[i][:-1] >= 10 * t[0]]   # below that the data itself is sparser
+    assert steps.max() < 2.0 / 8                  # no hole wider than ~2 targets
+    assert i.size <= 8 * math.log10(256) + 2      # ~8 per decade, not 256
+    assert ER.thin_log([np.nan, 0.0, -1.0]).size == 0
+
+
+def _run(cpu, rel, stop="t_sample"):
+    cpu = np.asarray(cpu, float)
+    return xr.Dataset({"trace_cpu_time": ("trace", cpu), "trace_theta_rel_err": ("trace", np.asarray(rel, float)),
+                       "trace_sim_time": ("trace", cpu * 100), "theta": 0.8, "theta_err": 0.8 * rel[-1]},
+                      attrs={"cpu_time_s": float(cpu[-1]), "stop_reason": stop, "target_rel_err": 0.0})
+
+
+def test_error_vs_runtime_data_plots_the_traces():
+    t = np.arange(1, 257) * 0.01
+    runs = {"a": _run(t, 0.1 / np.sqrt(t)), "b": _run(2 * t, 0.1 / np.sqrt(t), "max_cpu_s"),
+            "c": _run(3 * t, 0.05 / np.sqrt(t), "target")}
+    acc = xr.Dataset({v: ("method", np.array([1e-16, 1e-5])) for v in ("max_rel_error", "max_rel_error_F",
+                                                                        "max_rel_error_G")},
+                     coords={"method": ["closed_form", "gauss"]})
+    acc["time_per_eval_s"] = ("method", np.array([1e-4, 1e-5]))
+    d = ER.error_vs_runtime_data({"s1": ["a", "b", "c"], "s2": ["c"]}, runs, acc)
+    assert list(d["run_key"].values) == ["b", "c"]          # the median-cost run of each scene
+    assert str(d["stop_reason"].sel(scene="s1").values) == "max_cpu_s"
+    assert float(d["trace_slope"].sel(scene="s1")) == pytest.approx(-0.5, abs=1e-9)
+    np.testing.assert_allclose(d["theta_rel_err"].sel(scene="s2").dropna("point"),
+                               0.05 / np.sqrt(d["cpu_time"].sel(scene="s2").dropna("point") / 3))
+    assert d.sizes["run"] == 4
+    np.testing.assert_allclose(d["ref_theta_rel_err"] * np.sqrt(d["ref_cpu_time"]),
+                               float(d["ref_theta_rel_err"][0] * np.sqrt(d["ref_cpu_time"][0])))
+    assert d["time_per_eval_s"].attrs["units"] == "s"
+
+
+def test_cost_tables_sum_per_rule_and_figure(tmp_path):
+    def bench(name, s, cpu, rss):
+        p = tmp_path / f"{name}.tsv"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text("s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+                     f"{s}\t0:00:01\t{rss}\t1\t1\t1\t0\t0\t50\t{cpu}\n")
+        return str(p)
+    jobs = {"numba_cache": {"rule": "numba_cache", "benchmark": bench("numba_cache", 10, 9, 300)},
+            "simulate/a": {"rule": "simulate", "benchmark": bench("simulate/a", 100, 98, 200)},
+            "simulate/b": {"rule": "simulate", "benchmark": bench("simulate/b", 50, 49, 250)},
+            "fig1": {"rule": "fig1", "benchmark": bench("fig1", 2, 1.5, 150)},
+            "fig2": {"rule": "fig2", "benchmark": str(tmp_path / "nope.tsv")}}
+    groups = {"fig1": ["numba_cache", "simulate/a", "fig1"], "fig2": ["numba_cache", "simulate/b", "fig2"]}
+    t = ER.cost_tables(jobs, groups)
+    assert t["per_rule"]["simulate"] == {"jobs": 2, "measured": 2, "cpu_time_s": 147.0, "wall_time_s": 150.0,
+                                         "max_rss_mb": 250.0}
+    assert t["per_figure"]["fig1"]["cpu_time_s"] == pytest.approx(9 + 98 + 1.5)
+    assert t["per_figure"]["fig2"]["measured"] == 2 and t["missing"] == ["fig2"]
+    assert t["total"]["cpu_time_s"] == pytest.approx(157.5) and t["total"]["max_rss_mb"] == 300.0
+    assert t["total"]["wall_time_2cores_estimate_s"] == pytest.approx(100.0)   # the longest job dominates
+    md = ER.cost_markdown(t)
+    assert "| `simulate` | 2 | 147.0 | 150.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
+    bench("validation/elastic", 5, 4, 100)
+    extra = ER.other_benchmarks(tmp_path, jobs)
+    assert list(extra) == ["validation/elastic"] and extra["validation/elastic"]["rule"] == "validation"
+
+
+def test_figure_starts_where_the_run_trusts_its_error():
+    from granular import run
+    assert ER.FIRST_BATCH == run.MIN_BATCHES

@@ -1,0 +1,36 @@
+# Helper functions of the Snakefile (kept apart from the rules, as `snakemake --lint` asks once
+# the workflow has more than one file). Included by the Snakefile before PLAN is computed; they
+# use the Snakefile's globals (config, RESULTS, PLAN, FIGURE_SCENES, wf) when called.
+
+
+def _match_frequency():
+    """granular.theory.match_frequency, or None (dry runs before the theory exists)."""
+    if not any("match_frequency" in sc for sc in config["scenes"].values()):
+        return None
+    try:
+        from granular.theory import match_frequency
+    except ImportError as e:
+        logger.warning(f"granular.theory not importable ({e}); match_frequency scenes use ref_f")
+        return None
+    return wf.cached(match_frequency, f"{RESULTS}/.cache/match_frequency.json", wf.theory_version())
+
+
+def scene_file(scene):
+    return f"{RESULTS}/scenes/{scene}.nc"
+
+
+def theory_file(scene):
+    return f"{RESULTS}/theory/{scene}.nc"
+
+
+def run_of(w):
+    key = f"{w.family}/{w.point}"
+    if key not in PLAN.runs:
+        raise WorkflowError(f"no scene of the config needs the run {key}")
+    return PLAN.runs[key]
+
+
+def figure_rule_io(fig):
+    """Inputs of a figure rule: its scenes' aggregates and theory files."""
+    need = FIGURE_SCENES[fig]
+    return {"scenes": [scene_file(s) for s in need], "theory": [theory_file(s) for s in need]}

@@ -1,0 +1,101 @@
+# Numerical-stability suite (issue 7): stiff and extreme cases that must never hang and never
+# silently lie. One job per case (each under its own wall-clock guard, see
+# granular/stability.py), then results/stability/summary.nc and paper_figures/STABILITY.md.
+# Config: the top-level `stability:` section (level quick|full, optional case list).
+from granular import stability as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
+
+STAB = config.get("stability") or {}
+STAB_LEVEL = STAB.get("level", "full")
+STAB_CASES = list(STAB.get("cases") or _stab.case_names())
+_unknown_cases = [c for c in STAB_CASES if c not in _stab.CASES]
+if _unknown_cases:
+    raise WorkflowError(f"Invalid config: stability.cases: unknown case(s) {_unknown_cases}; "
+                        f"known: {_stab.case_names()}")
+STAB_WALL = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_LEVEL]) for c in STAB_CASES}
+STABILITY_VERSION = wf.code_version("stability.py")
+# what the `stability` target (and `all`) builds: nothing without a stability section
+STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md"] if "stability" in config else []
+
+
+wildcard_constraints:
+    stab_case="|".join(STAB_CASES) if STAB_CASES else "^$",
+
+
+localrules:
+    stability,
+
+
+rule stability:
+    """Target: the whole stability suite and its report."""
+    input:
+        f"{FIGURES}/STABILITY.md",
+
+
+rule stability_case:
+    """One stability case, run in a child process under a wall-clock guard."""
+    output:
+        f"{RESULTS}/stability/cases/{{stab_case}}.nc",
+    params:
+        case=lambda w: w.stab_case,
+        level=STAB_LEVEL,
+        wall_s=lambda w: STAB_WALL[w.stab_case],
+        code_version=ENGINE_VERSION,
+        theory_version=THEORY_VERSION,
+        stability_version=STABILITY_VERSION,
+    log:
+        f"{RESULTS}/logs/stability/{{stab_case}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/stability/{{stab_case}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=lambda w: int(STAB_WALL[w.stab_case] // 60) + 5,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/stability.py"
+
+
+rule stability_summary:
+    """All cases, one row each: results/stability/summary.nc."""
+    input:
+        expand(f"{RESULTS}/stability/cases/{{stab_case}}.nc", stab_case=STAB_CASES),
+    output:
+        f"{RESULTS}/stability/summary.nc",
+    params:
+        cases=STAB_CASES,
+        stability_version=STABILITY_VERSION,
+    log:
+        f"{RESULTS}/logs/stability/summary.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/stability/summary.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/stability.py"
+
+
+rule render_stability:
+    """paper_figures/STABILITY.md, generated from the summary."""
+    input:
+        f"{RESULTS}/stability/summary.nc",
+    output:
+        report(f"{FIGURES}/STABILITY.md", category="Summary"),
+    params:
+        stability_version=STABILITY_VERSION,
+    log:
+        f"{RESULTS}/logs/stability/render.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/stability/render.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    conda:
+        "../envs/environment.yaml"
+    script:
+        "../scripts/render_stability.py"

@@ -35,16 +35,7 @@ NUMBA_CACHE = os.path.abspath(f"{RESULTS}/numba_cache")
 os.environ.update(NUMBA_CACHE_DIR=NUMBA_CACHE)
 
 
-def _match_frequency():
-    """granular.theory.match_frequency, or None (dry runs before the theory exists)."""
-    if not any("match_frequency" in sc for sc in config["scenes"].values()):
-        return None
-    try:
-        from granular.theory import match_frequency
-    except ImportError as e:
-        logger.warning(f"granular.theory not importable ({e}); match_frequency scenes use ref_f")
-        return None
-    return wf.cached(match_frequency, f"{RESULTS}/.cache/match_frequency.json", wf.theory_version())
+include: "rules/common.smk"  # _match_frequency, scene_file, theory_file, run_of, figure_rule_io
 
 
 try:
@@ -68,27 +59,6 @@ FIGURE_SCENES = {  # which scenes each figure plots; a figure is built if all it
 FIGS = [fig for fig, need in FIGURE_SCENES.items() if all(s in PLAN.scenes for s in need)]
 
 
-def scene_file(scene):
-    return f"{RESULTS}/scenes/{scene}.nc"
-
-
-def theory_file(scene):
-    return f"{RESULTS}/theory/{scene}.nc"
-
-
-def run_of(w):
-    key = f"{w.family}/{w.point}"
-    if key not in PLAN.runs:
-        raise WorkflowError(f"no scene of the config needs the run {key}")
-    return PLAN.runs[key]
-
-
-def figure_rule_io(fig):
-    """Inputs of a figure rule: its scenes' aggregates and theory files."""
-    need = FIGURE_SCENES[fig]
-    return {"scenes": [scene_file(s) for s in need], "theory": [theory_file(s) for s in need]}
-
-
 wildcard_constraints:
     scene="|".join(SCENES) if SCENES else "^$",
     family="[A-Za-z-]+",
@@ -107,10 +77,19 @@ rule all:
         [theory_file(s) for s in SCENES],
         f"{RESULTS}/summary.csv",
         f"{FIGURES}/COMPARISON.md",
+        lambda w: VALIDATION_OUTPUTS,  # rules/validation.smk (included below)
+        f"{FIGURES}/error_vs_runtime.pdf",  # rules/errors.smk (included below)
+        f"{FIGURES}/error_vs_runtime.png",
+        f"{FIGURES}/COST.md",
+        lambda w: STABILITY_OUTPUTS,  # rules/stability.smk (included below)
+        f"{RESULTS}/numba_cache/warm.json",
 
 
 rule numba_cache:
-    """Compile the engine's Numba kernels once into NUMBA_CACHE_DIR, so -j2 jobs only load them."""
+    """Compile the engine's Numba kernels into NUMBA_CACHE_DIR (part of `all`). No job depends on
+    it: every simulation compiles or loads the kernels itself under the engine's file lock, so two
+    jobs never race, and a job depending on this one would be hidden by Snakemake whenever this
+    rule reruns for changed params (then only this job is planned; seen with Snakemake 9.27)."""
     output:
         f"{RESULTS}/numba_cache/warm.json",
     params:
@@ -132,8 +111,6 @@ rule numba_cache:
 
 rule simulate:
     """One event-driven MD run: the physics point named by the path, the scenes' merged needs."""
-    input:
-        ancient(rules.numba_cache.output[0]),
     output:
         f"{RESULTS}/runs/{{family}}/{{point}}.nc",
     params:
@@ -261,3 +238,8 @@ rule summary:
         "envs/environment.yaml"
     script:
         "scripts/summary.py"
+
+
+include: "rules/validation.smk"
+include: "rules/errors.smk"
+include: "rules/stability.smk"

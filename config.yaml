@@ -54,6 +54,10 @@ defaults:
     t_c: 1.0e-7
     progress_s: 30.0
 
+errors:                     # work-precision figure and cost table (rules/errors.smk)
+  theory_accuracy_quick: false   # true: 3 timing repeats instead of 7
+  points_per_decade: 8      # error traces thinned to log-spaced points
+
 scenes:
   fig1a:
     description: "Fig. 1a: T_i(z), sine drive, reflecting side walls (e_w = 1)"
@@ -100,3 +104,76 @@ scenes:
     diagnostics: {budget: true}
     theory:
       N: {logspace: [2, 400, 80]}
+
+# Engine validation against exact hard-sphere results (rules/validation.smk; target `validation`):
+# results/validation/<scene>.nc, paper_figures/validation.pdf|png and VALIDATION.md. Reduced units
+# (sigma = 2 r_p = m = T0 = 1) for the periodic scenes, SI otherwise. Tolerances are set here,
+# before the runs, and are not to be widened to make a check pass.
+validation:
+  elastic:      # Maxwell-Boltzmann (KS), Enskog-CS collision rate, CS pressure from the virial
+    phi: [0.05, 0.1, 0.2, 0.3]
+    N: 2000
+    coll_per_particle: 2000.0
+    warmup_per_particle: 20.0
+    n_snapshots: 20
+    tol_rate: 0.01
+    tol_Z: 0.01
+    ks_p_min: 1.0e-3
+  haff:         # homogeneous cooling, replicate runs per e_p, until Haff predicts T/T0 = T_end
+    e_p: [0.9, 0.95, 0.99]
+    N: 2000
+    phi: 0.05
+    T_end: 0.2
+    n_samples: 200
+    n_runs: 10
+    warmup_per_particle: 20.0
+    tol: 0.02
+    flow_max: 3.0
+  gravity:      # elastic gas on a static elastic bottom, dilute (phi ~ 1e-3 at the bottom)
+    N: 60
+    r_p: 0.5e-3
+    L: 3.0e-2
+    T0: 0.3
+    anisotropy: 2.0
+    t_warmup: 60.0
+    n_coll: 6.0e+6
+    dt_sample: 2.0e-3
+    dz: 2.5e-3
+    z_max: 0.2
+    n_batches: 32
+    min_counts: 2000.0
+    z_fit_min: 5.0e-3
+    tol_drift: 1.0e-10
+    tol_slope: 0.02
+    iso_p_min: 1.0e-3
+  plate:        # one elastic ball on a sine plate, f = 10 Hz
+    f: 10.0
+    g: 9.81
+    r_p: 1.0e-3
+    L: 1.0
+    Gamma_stable: 0.5
+    n_bounces_stable: 1000
+    tol_fixed: 1.0e-9
+    Gamma_unstable: 2.0
+    Gamma_chaotic: [3.0, 5.0]
+    h0_chaotic: 2.0e-2
+    n_bounces_compare: 40
+    dps: 50
+    tol_t: 1.0e-6
+    shadow_factor: 100.0
+    floor_t: 1.0e-12
+    tol_growth: 0.02
+  speed:        # the standard system: elastic periodic gas at N = 32000
+    N: 32000
+    phi: [0.1, 0.3]
+    n_coll: 1.0e+6
+    repeats: 3
+    reference_collisions_per_s: 3.7e+5
+
+# Numerical-stability suite (issue 7; rules/stability.smk, granular/stability.py): stiff and extreme
+# cases, each with an expected behaviour; one job per case under a wall-clock guard, then
+# results/stability/summary.nc and paper_figures/STABILITY.md. Target `stability` (part of `all`).
+stability:
+  level: full               # quick (seconds per case) | full (minutes; incl. the 1e8-event elastic run)
+  # cases: [...]            # default: every case (python scripts/stability.py list)
+  # wall_s: 600.0           # wall-clock guard per case (default: the case's own)

@@ -91,11 +91,15 @@ def _is_plain(x):
 
 
 def test_full_config_plan_shares_runs_and_passes_plain_values():
-    plan = wf.plan(load(ROOT / "config.yaml"))
+    cfg = load(ROOT / "config.yaml")
+    plan = wf.plan(cfg)
     shared = plan.runs["sine/N50_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"]
     assert shared.scenes == ["fig1a", "fig3", "fig3_inset"]
     assert shared.control["target_rel_err"] == 0.0            # fig1a runs to its full t_sample ...
-    assert shared.control["t_sample"] == 1000.0
+    t_samples = [cfg["defaults"]["control"]["t_sample"]] + [
+        cfg["scenes"][s].get("control", {}).get("t_sample", 0.0) for s in shared.scenes]
+    assert shared.control["t_sample"] == max(t_samples)       # ... the longest of the sharing scenes'
+    assert cfg["scenes"]["fig1a"]["control"]["target_rel_err"] == 0.0
     assert shared.diagnostics["profiles"] and shared.diagnostics["budget"]   # fig1a/inset need profiles
     n_points = sum(len(s.points) for s in plan.scenes.values())
     assert len(plan.runs) < n_points                          # runs are shared ...
@@ -209,7 +213,7 @@ def copy_repo(dst: Path) -> Path:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "results", ".snakemake")
     for name in ("Snakefile", "config.yaml"):
         shutil.copy2(ROOT / name, dst / name)
-    for name in ("scripts", "envs", "profiles", "tests"):
+    for name in ("scripts", "envs", "profiles", "tests", "rules"):
         shutil.copytree(ROOT / name, dst / name, ignore=ignore)
     return dst
 
@@ -235,7 +239,8 @@ def test_dry_run(args, tmp_path):
     r = snakemake(d, "-n", *args)
     assert r.returncode == 0, r.stdout + r.stderr
     for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5",
-                 "summary", "all"):
+                 "summary", "theory_accuracy", "error_vs_runtime", "cost_table", "validation_scene",
+                 "validation_speed", "validation_report", "all"):
         assert re.search(rf"^{rule}\s+\d+", r.stdout, re.M), rule
 
 
@@ -243,7 +248,7 @@ def test_single_figure_target_builds_only_its_needs(tmp_path):
     d = copy_repo(tmp_path / "repo")
     jobs = planned_jobs(d, *TEST_ARGS, "fig3")
     rules = {r for r, _ in jobs}
-    assert rules == {"numba_cache", "simulate", "aggregate", "theory", "fig3"}
+    assert rules == {"simulate", "aggregate", "theory", "fig3"}   # numba_cache is only part of `all`
     assert {o for r, o in jobs if r == "aggregate"} == {"results/test/scenes/fig3.nc",
                                                         "results/test/scenes/fig3_inset.nc"}
 
@@ -403,9 +408,118 @@ def test_e2e_summary(e2e):
     assert header[1].startswith("# units:") and "T_xy=m2 s-2" in header[1] and "code_version=" in header[2]
 
 
+def test_e2e_validation_outputs(e2e):
+    """rules/validation.smk: one file per validation scene with its checks, the speed file, the
+    figure and VALIDATION.md generated from them (every check of the files is a table row)."""
+    import xarray as xr
+    from granular import validation as V
+    d, _ = e2e
+    res = d / "results/test"
+    cfg = load(TEST_CONFIG)["validation"]
+    rows = 0
+    for scene in ("elastic", "haff", "gravity", "plate"):
+        p = res / "validation" / f"{scene}.nc"
+        with xr.open_dataset(p) as ds:
+            assert ds.attrs.get("code_version") and ds.attrs.get("engine_version") and "git_commit" in ds.attrs, p
+            missing = [v for v in ds.data_vars if ds[v].dtype.kind in "fiu" and "units" not in ds[v].attrs]
+            assert not missing, (p, missing)
+            checks = V.read_checks(ds)
+        assert checks and all(V.status(c) in ("pass", "FAIL", "inconclusive", "info") for c in checks)
+        assert all(math.isfinite(c["tolerance"]) for c in checks)
+        rows += len(checks)
+        assert (res / "logs/validation" / f"{scene}.log").exists()
+        assert (res / "benchmarks/validation" / f"{scene}.tsv").exists()
+    with xr.open_dataset(res / "validation/elastic.nc") as ds:
+        assert ds["phi"].values.tolist() == cfg["elastic"]["phi"]
+        assert (ds["rate"] > 0).all() and (ds["Z"] > 1).all()
+    with xr.open_dataset(res / "validation/plate.nc") as ds:
+        assert ds.sizes["bounce_stable"] == cfg["plate"]["n_bounces_stable"]
+        assert float(abs(ds["fp_dt"]).max()) < cfg["plate"]["tol_fixed"]       # exact to round-off even when tiny
+    with xr.open_dataset(res / "validation/speed.nc") as ds:
+        assert ds["phi"].values.tolist() == cfg["speed"]["phi"] and (ds["collisions_per_s"] > 0).all()
+    for ext in ("pdf", "png"):
+        f = res / "paper_figures" / f"validation.{ext}"
+        assert f.exists() and f.stat().st_size > 1000, f
+    md = (res / "paper_figures/VALIDATION.md").read_text()
+    table_rows = [l for l in md.splitlines() if l.startswith("| ") and not l.startswith(("| check ", "| phi "))]
+    assert len(table_rows) == rows + len(cfg["speed"]["phi"])
+    assert re.search(r"\*\*\d+ of \d+ checks pass", md) and "## Speed on the standard system" in md
+
+
+
+def test_e2e_stability_outputs(e2e):
+    """rules/stability.smk: one file per configured case, results/stability/summary.nc with one row
+    each (in config order), and STABILITY.md generated from it (one table row per case)."""
+    import xarray as xr
+    d, _ = e2e
+    res = d / "results/test"
+    cases = load(TEST_CONFIG)["stability"]["cases"]
+    for c in cases:
+        assert (res / "stability/cases" / f"{c}.nc").exists(), c
+        assert (res / "logs/stability" / f"{c}.log").exists() and (res / "benchmarks/stability" / f"{c}.tsv").exists()
+    with xr.open_dataset(res / "stability/summary.nc") as ds:
+        assert list(ds["case"].values) == cases and ds.attrs.get("git_commit") and ds.attrs.get("code_version")
+        assert set(ds["level"].values) == {"quick"}
+        assert bool((ds["passed"] == 1).all()), dict(zip(ds["case"].values, ds["outcome"].values))
+        assert bool((ds["wall_s"] > 0).all()) and ds["wall_s"].attrs["units"] == "s"
+        outcomes = [str(x) for x in ds["outcome"].values]
+    md = (res / "paper_figures/STABILITY.md").read_text()
+    rows = [ln for ln in md.splitlines() if ln.startswith("| `")]
+    assert [r.split("`")[1] for r in rows] != [] and sorted(r.split("`")[1] for r in rows) == sorted(cases)
+    assert all(o.split(";")[0].replace("|", "\\|") in md for o in outcomes)
+    assert f"**{len(cases)} of {len(cases)} cases show their expected behaviour.**" in md
+
 def test_e2e_nothing_left_to_do(e2e):
     d, _ = e2e
     assert planned_jobs(d, *TEST_ARGS) == []
+
+
+# rules/errors.smk: the work-precision figure reads every run's trace, the cost table every job's benchmark
+ERRORS_JOBS = [("error_vs_runtime", "results/test/paper_figures/error_vs_runtime.pdf"),
+               ("cost_table", "results/test/paper_figures/COST.md")]
+
+
+def test_e2e_error_vs_runtime_and_cost_table(e2e):
+    """The work-precision figure and the cost table come out of the test workflow and carry the data."""
+    import xarray as xr
+    d, _ = e2e
+    res = d / "results/test"
+    plan = snakefile_plan(d)
+    for ext in ("pdf", "png"):
+        f = res / "paper_figures" / f"error_vs_runtime.{ext}"
+        assert f.exists() and f.stat().st_size > 1000, f
+    with xr.open_dataset(res / "theory/accuracy.nc") as acc, xr.open_dataset(res / "figures/error_vs_runtime.nc") as f:
+        assert set(f["scene"].values) == set(plan.scenes)
+        for s in plan.scenes:                  # the plotted trace is the representative run's own trace
+            e = f.sel(scene=s)
+            key = str(e["run_key"].values)
+            assert key in [f"results/test/runs/{k}.nc" for k in plan.scene_runs(s)]
+            with xr.open_dataset(d / key) as run:
+                cpu, rel = run["trace_cpu_time"].values, run["trace_theta_rel_err"].values
+                x, y = e["cpu_time"].values, e["theta_rel_err"].values
+                ok = np.isfinite(x)
+                assert ok.sum() >= 3 and np.all(np.diff(x[ok]) > 0)
+                for xi, yi in zip(x[ok], y[ok]):
+                    assert yi == rel[np.flatnonzero(cpu == xi)[0]]
+                assert x[ok][-1] == cpu[np.isfinite(rel)][-1] and str(e["stop_reason"].values) == run.attrs["stop_reason"]
+        assert f.sizes["run"] == sum(len(plan.scene_runs(s)) for s in plan.scenes)
+        r = f["ref_theta_rel_err"].values * np.sqrt(f["ref_cpu_time"].values)
+        assert r[0] == pytest.approx(r[-1])                                    # the 1/sqrt(t) reference
+        assert list(f["method"].values) == list(acc["method"].values)
+        np.testing.assert_array_equal(f["time_per_eval_s"].values, acc["time_per_eval_s"].values)
+        np.testing.assert_array_equal(f["max_rel_error_F"].values, acc["max_rel_error_F"].values)
+        assert acc["max_rel_error"].values[list(acc["method"].values).index("closed_form")] < 1e-12
+    cost = json.loads((res / "cost.json").read_text())
+    assert cost["missing"] == []                                               # every job left a benchmark
+    assert cost["total"]["jobs"] >= len(plan.runs) + 2 * len(plan.scenes) + 5
+    for fig in ("fig1", "fig2", "fig3", "fig4", "fig5", "error_vs_runtime", "summary", "all"):
+        assert cost["per_figure"][fig]["cpu_time_s"] > 0, fig
+    assert cost["per_rule"]["simulate"]["jobs"] == len(plan.runs)
+    sim = sum(v["cpu_time"] for k, v in cost["jobs"].items() if k.startswith("simulate/"))
+    assert cost["per_rule"]["simulate"]["cpu_time_s"] == pytest.approx(sim)
+    assert cost["per_figure"]["fig3"]["cpu_time_s"] < cost["per_figure"]["all"]["cpu_time_s"]
+    md = (res / "paper_figures/COST.md").read_text()
+    assert "| `simulate` |" in md and "| `fig3` |" in md and "Total:" in md
 
 
 def _edited(d, edit) -> str:
@@ -423,7 +537,7 @@ def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
         ("simulate", "results/test/runs/triangle/N15_rp1.18e-3_ep0.95_ew0.95_f30_a1e-3_L4.8e-2_g9.81.nc"),
         ("aggregate", "results/test/scenes/fig4.nc"),
         ("fig4", "results/test/paper_figures/fig4.pdf"), ("fig5", "results/test/paper_figures/fig5.pdf"),
-        ("summary", "results/test/summary.csv"), ("all", "")])
+        ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
 
 
 def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
@@ -433,7 +547,7 @@ def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
     assert jobs == sorted([
         ("simulate", "results/test/runs/sine/N10_rp1.18e-3_ep0.9_ew1_f30_a1e-3_L4.8e-2_g9.81.nc"),
         ("aggregate", "results/test/scenes/fig2.nc"), ("fig2", "results/test/paper_figures/fig2.pdf"),
-        ("summary", "results/test/summary.csv"), ("all", "")])
+        ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
 
 
 def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
@@ -446,4 +560,5 @@ def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
     assert sim == {f"results/test/runs/sine/{p}_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81.nc"
                    for p in ("N5_rp1.18e-3", "N10_rp1.18e-3", "N10_rp1e-3")}
     assert {o for r, o in jobs if r == "aggregate"} == {f"results/test/scenes/{s}.nc" for s in ("fig1a", "fig3", "fig3_inset")}
-    assert {r for r, _ in jobs} == {"simulate", "aggregate", "fig1", "fig3", "fig5", "summary", "all"}
+    assert {r for r, _ in jobs} == {"simulate", "aggregate", "fig1", "fig3", "fig5", "summary", "error_vs_runtime",
+                                    "cost_table", "all"}

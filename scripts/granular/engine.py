@@ -743,8 +743,9 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
 @njit(cache=True)
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
                ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, cell_prev, plate_t,
-               plate_n, P, I, C, S, acc, prof, hist):
-    """Process events until n_samples more samples have been taken; returns the time."""
+               plate_n, P, I, C, S, acc, prof, hist, max_events):
+    """Process events until n_samples more samples have been taken, or max_events events have
+    been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
     N = I[I_N]
     M = I[I_M]
     g = P[P_G]
@@ -757,11 +758,12 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     ncz = I[I_NCZ]
     budget = I[I_BUDGET] == 1
     k = 0
-    t = ev_t[tree[1]]
-    while k < n_samples:
+    n_ev = 0
+    while k < n_samples and n_ev < max_events:
         s = tree[1]
         t = ev_t[s]
         C[C_EVENTS] += 1
+        n_ev += 1
         if s == N:                                     # ---- sample
             take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist)
             k += 1
@@ -845,14 +847,19 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                     ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n,
                     P, I, C)
         elif typ == EV_WALL:                           # ---- side wall
-            advance(i, t, pos, vel, tp, P)
+            # Only the normal component changes. The particle is NOT advanced: its vertical
+            # parabola (and the plate time predicted from it) must stay bit-identical, so the
+            # normal coordinate is re-anchored at the particle's own clock instead, with the new
+            # velocity: x(tp) = x_wall(t) - v' (t - tp).
             ax = ev_partner[i] // 2                    # 0: x, 1: y
             v0 = vel[i, ax]
             e = ew
             if e < 1.0 and t - tlast[i] < tc:
                 e = 1.0
                 C[C_GUARD_TC] += 1
+            xw = pos[i, ax] + v0 * (t - tp[i])
             vel[i, ax] = collide_wall(v0, e)
+            pos[i, ax] = xw - vel[i, ax] * (t - tp[i])
             if budget:
                 acc[2] += 0.5 * (v0 * v0 - vel[i, ax] * vel[i, ax])
             if plate_n[i] == ncoll[i]:
@@ -886,7 +893,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             coll_t[i] = INF
             cross_t[i] = INF
             tree_update(i, ev_t, tree, M)
-    return t
+    return k
 
 
 @njit(cache=True)

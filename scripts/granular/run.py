@@ -21,6 +21,8 @@ from .params import Diagnostics, ParameterError, Physics, RunControl, lattice_si
 N_BATCHES = 256          # sampling is split into this many batches (profile errors, adaptivity)
 MIN_BATCHES = 32         # never stop on target before this many batches
 MAX_CELLS = 4_000_000
+CALL_CPU_S = 0.5        # target CPU seconds per event-loop call (granularity of the CPU budget)
+NO_EVENT_LIMIT = 2 ** 62
 RUNAWAY_FACTOR = 3.0     # kinetic energy up this much over the sample, monotonically: no steady state
 
 
@@ -213,8 +215,15 @@ def advance_samples(st: State, n: int, S=None, prof=None, hist=None):
     if hist is None:
         hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
     c0 = time.process_time()
-    E.run_events(n, *st.arrays(), S, st.acc, prof, hist)
+    E.run_events(n, *st.arrays(), S, st.acc, prof, hist, NO_EVENT_LIMIT)
     return S, prof, hist, time.process_time() - c0
+
+
+def advance_events(st: State, n: int, max_events: int, S, prof, hist):
+    """Like advance_samples, but stops after max_events events; returns (samples taken, CPU s)."""
+    c0 = time.process_time()
+    k = E.run_events(n, *st.arrays(), S, st.acc, prof, hist, max_events)
+    return int(k), time.process_time() - c0
 
 
 # ---- JIT: compile once, under a lock, so concurrent jobs never race on numba's cache --------
@@ -265,6 +274,11 @@ def _budget(S, dt):
         q = S[:, col] / dt
         out[name] = float(q.mean())
         out[name + "_err"] = stats.blocking_error(q)[0]
+    # The plate's input is strongly anti-correlated in time (a hot spell at the plate is paid back
+    # later), which blocking over-estimates. Energy is booked exactly, so over the sample
+    # Q_in = Q_pp + Q_w + (E_end - E_start)/t: the error of Q_in is that of Q_pp + Q_w (the energy
+    # difference term is bounded and falls as 1/t).
+    out["Q_in_err"] = stats.blocking_error((S[:, E.S_EPP] + S[:, E.S_EW]) / dt)[0]
     return out
 
 
@@ -284,15 +298,20 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     wall0 = time.time()
     st = make_state(ph, ctrl, diag, T0=ctrl.T0 or None)
     dt = ctrl.dt_sample
+    budget = ctrl.max_cpu_s if ctrl.max_cpu_s > 0 else math.inf   # warm-up + sampling
     # -- warm-up (discarded) --
     n_warm = int(math.ceil(ctrl.t_warmup / dt))
     done = 0
+    cpu_warm = 0.0
     chunk = max(1, int(round(1.0 / dt)))             # rebase clocks every simulated second
-    while done < n_warm:
-        n = min(n_warm - done, chunk)
-        advance_samples(st, n)
+    while done < n_warm and cpu_warm < budget:
+        k, c = advance_budgeted(st, min(n_warm - done, chunk), budget - cpu_warm)
         rebase(st, ph)
-        done += n
+        cpu_warm += c
+        done += k
+    warmup_complete = done >= n_warm
+    if not warmup_complete:
+        log(f"warm-up stopped by max_cpu_s after {done * dt:.4g} of {ctrl.t_warmup:g} s")
     warm_C = st.C.copy()
     st.C[:] = 0
     E_start = _energy(st)
@@ -302,45 +321,83 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     nb_max = max(1, n_total // spb)
     S_all = np.zeros((nb_max * spb, E.NS))
     profs = []
+    batch_sizes = []
     hist = np.zeros((3, diag.hist_bins + 2))
-    cpu = 0.0
+    cpu = cpu_warm
     trace = []
     stop_reason = "t_sample"
     last_log = time.time()
-    nb = 0
+    n_done = 0
     for b in range(nb_max):
-        S, prof, hist, c = advance_samples(st, spb, S=S_all[b * spb:(b + 1) * spb], hist=hist)
+        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
+        # the first batch takes at least one sample, even when the warm-up used up the budget
+        # (such a run is flagged: warmup_complete = 0, steady_state = 0)
+        k, c = advance_budgeted(st, spb, max(budget - cpu, 0.0), S=S_all[n_done:n_done + spb], prof=prof,
+                                hist=hist, at_least=1 if b == 0 else 0)
         rebase(st, ph)
         cpu += c
+        n_done += k
         nb = b + 1
+        batch_sizes.append(k)
         if diag.profiles:
-            profs.append(prof.copy())
-        th, th_err, _ = _theta(S_all[: nb * spb]) if nb * spb >= 8 else (math.nan, math.nan, False)
+            profs.append(prof)
+        th, th_err, plateau = _theta(S_all[:n_done]) if n_done >= 8 else (math.nan, math.nan, False)
         rel = abs(th_err / th) if th else math.nan
-        trace.append((nb * spb * dt, cpu, rel, th))
+        trace.append((n_done * dt, cpu - cpu_warm, rel, th))
         if ctrl.progress_s and time.time() - last_log > ctrl.progress_s:
             last_log = time.time()
             frac = nb / nb_max
             eta = (time.time() - wall0) * (1 - frac) / max(frac, 1e-12)
             ncol = int(st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE])
-            log(f"t_sim={nb * spb * dt:.4g} s ({100 * frac:.1f}% of t_sample), ETA {eta:.0f} s, "
-                f"theta={th:.5f}+-{th_err:.1e}, {ncol / max(cpu, 1e-9):.3g} coll/s")
-        if ctrl.target_rel_err > 0 and nb >= MIN_BATCHES and nb * spb * dt >= ctrl.min_t_sample \
-                and rel < ctrl.target_rel_err:
-            stop_reason = "target"
-            break
-        if ctrl.max_cpu_s > 0 and cpu >= ctrl.max_cpu_s:
+            log(f"t_sim={n_done * dt:.4g} s ({100 * frac:.1f}% of t_sample), ETA {eta:.0f} s, "
+                f"theta={th:.5f}+-{th_err:.1e}, {ncol / max(cpu - cpu_warm, 1e-9):.3g} coll/s")
+        if k < spb or cpu >= budget:
             stop_reason = "max_cpu_s"
             break
-        if nb >= MIN_BATCHES and runaway(S_all[: nb * spb, E.S_TZ] + S_all[: nb * spb, E.S_TX]):
+        if ctrl.target_rel_err > 0 and nb >= MIN_BATCHES and n_done * dt >= ctrl.min_t_sample \
+                and plateau and rel < ctrl.target_rel_err:     # only trust an error with a plateau
+            stop_reason = "target"
+            break
+        if nb >= MIN_BATCHES and runaway(S_all[:n_done, E.S_TZ] + S_all[:n_done, E.S_TX]):
             stop_reason = "no_steady_state"
             log("stopping: the kinetic energy keeps growing (no steady state, e.g. no dissipation)")
             break
-    S_all = S_all[: nb * spb]
+    S_all = S_all[:n_done]
     t_s = S_all.shape[0] * dt
     wall = time.time() - wall0
-    return _dataset(ph, ctrl, diag, st, S_all, profs, hist, t_s, cpu, wall, trace, stop_reason,
-                    E_start, warm_C, xr, provenance)
+    ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_sizes), hist, t_s, cpu - cpu_warm, wall,
+                  trace, stop_reason, E_start, warm_C, xr, provenance)
+    ds.attrs["cpu_time_warmup_s"] = float(cpu_warm)
+    ds.attrs["warmup_complete"] = int(warmup_complete)
+    if not warmup_complete:
+        ds.attrs["steady_state"] = 0
+    return ds
+
+
+def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist=None, at_least=0):
+    """Advance up to n samples in calls of about CALL_CPU_S CPU seconds each, stopping once
+    ``cpu_left`` is used up (after at least ``at_least`` samples). Returns (samples done, CPU s).
+
+    A call's cost is unknown in advance (the event rate can diverge, e.g. on a weakly shaken
+    plate), so the first call takes one sample and later ones are sized from the measured cost."""
+    if S is None:
+        S = np.zeros((n, E.NS))
+    if prof is None:
+        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
+    if hist is None:
+        hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
+    done, used, m, max_ev = 0, 0.0, 1, 20_000
+    while done < n and (used < cpu_left or done < at_least):
+        m = max(1, min(m, n - done))
+        ev0 = int(st.C[E.C_EVENTS])
+        k, c = advance_events(st, m, max_ev, S[done:done + m], prof, hist)
+        used += c
+        done += k
+        ev_rate = max((int(st.C[E.C_EVENTS]) - ev0) / max(c, 1e-6), 1e3)
+        max_ev = int(max(ev_rate * CALL_CPU_S, 1000))        # events per call ~ CALL_CPU_S
+        if k > 0:
+            m = int(min(CALL_CPU_S / max(c / k, 1e-9), 2 * m + 1))
+    return done, used
 
 
 def _energy(st: State) -> float:
@@ -351,7 +408,7 @@ def _energy(st: State) -> float:
     return float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
 
 
-def _dataset(ph, ctrl, diag, st, S, profs, hist, t_s, cpu, wall, trace, stop_reason, E_start,
+def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, trace, stop_reason, E_start,
              warm_C, xr, provenance):
     N = ph.N
     dt = ctrl.dt_sample
@@ -384,9 +441,9 @@ def _dataset(ph, ctrl, diag, st, S, profs, hist, t_s, cpu, wall, trace, stop_rea
         nb = pr.shape[0]
         z = diag.z_min + (np.arange(diag.n_zbins) + 0.5) * diag.dz
         ds = ds.assign_coords(z=z)
-        n_samples_b = S.shape[0] / nb
-        dens = pr[:, :, E.PR_N] / (n_samples_b * ph.L ** 2 * diag.dz)
-        m, e = stats.batch_mean(dens)
+        nsb = batch_sizes[:nb].astype(float)[:, None]          # samples per batch (last may be short)
+        # n(z) = counts / (samples L^2 dz), with its batch-means error
+        m, e = stats.batch_ratio(pr[:, :, E.PR_N], np.broadcast_to(nsb * ph.L ** 2 * diag.dz, pr.shape[:2]))
         ds["n"] = ("z", m)
         ds["n_err"] = ("z", e)
         for name, col, cnt in (("T_x", E.PR_VX2, E.PR_N), ("T_y", E.PR_VY2, E.PR_N),

@@ -133,15 +133,19 @@ def _horner(coef, a):
     return out
 
 
-def _lam(a):
-    """Lam(a) = artanh(sqrt a)/sqrt a, continued to a < 0 as arctan(sqrt(-a))/sqrt(-a); a <= 1."""
+def _lam(a, theta=None):
+    """Lam(a) = artanh(sqrt a)/sqrt a, continued to a < 0 as arctan(sqrt(-a))/sqrt(-a); a <= 1.
+
+    Pass ``theta`` = 1 - a when it is known exactly: for theta < 1.1e-16, 1 - theta rounds to 1
+    and ln(1 - a) would be -inf, while ln(theta) is exact."""
     a = np.asarray(a, dtype=float)
     out = np.ones_like(a)
     sa = np.sqrt(np.abs(a))
     pos, neg = a > 0, a < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         # artanh(sqrt a) = ln((1 + sqrt a)/sqrt(theta)), theta = 1 - a (no cancellation as a -> 1)
-        out = np.where(pos, (np.log1p(sa) - 0.5 * np.log1p(-a)) / np.where(pos, sa, 1.0), out)
+        lth = np.log1p(-a) if theta is None else np.log(np.asarray(theta, dtype=float))
+        out = np.where(pos, (np.log1p(sa) - 0.5 * lth) / np.where(pos, sa, 1.0), out)
         out = np.where(neg, np.arctan(sa) / np.where(neg, sa, 1.0), out)
     return out
 
@@ -161,7 +165,7 @@ def _parts(theta):
     an = np.where(near, a, 0.0)
     A_s, B_s, h_s = _horner(_AL, an), _horner(_BE, an), _horner(_HH, an)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam = _lam(np.where(near, 0.5, a))
+        lam = _lam(np.where(near, 0.5, a), np.where(near, 0.5, th))
         t2lam = np.where(th == 0, 0.0, th * th * lam)            # theta^2 Lam -> 0 as theta -> 0
         tlam = np.where(th == 0, 0.0, th * lam)
         A_c = 0.5 * (1.0 + tlam)

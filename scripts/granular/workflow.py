@@ -34,7 +34,9 @@ SIG_DIGITS = 6
 
 # Library modules that do not influence a simulation's result. Editing them must not rerun the
 # (expensive) simulations, so they are left out of the engine fingerprint passed to `simulate`.
-NOT_ENGINE = ("theory.py", "workflow.py", "scenes.py", "figures.py", "summary.py")
+# the modules a simulation's result depends on: an explicit allow-list, so adding or editing any
+# other library module (plots, summaries, validation, stability, ...) reruns no simulation
+ENGINE_MODULES = ("__init__.py", "engine.py", "run.py", "params.py", "stats.py", "io.py")
 
 
 class ConfigError(ValueError):
@@ -43,10 +45,9 @@ class ConfigError(ValueError):
 
 # --------------------------------------------------------------------------- fingerprints
 def engine_version() -> str:
-    """Fingerprint of the library modules a simulation depends on (all but :data:`NOT_ENGINE`)."""
-    from . import _HERE, code_version
-    names = sorted(p.name for p in _HERE.glob("*.py") if p.name not in NOT_ENGINE)
-    return code_version(*names)
+    """Fingerprint of the library modules a simulation depends on (:data:`ENGINE_MODULES`)."""
+    from . import code_version
+    return code_version(*ENGINE_MODULES)
 
 
 def code_version(*modules: str) -> str:

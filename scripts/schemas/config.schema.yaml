@@ -50,6 +50,123 @@ properties:
     minProperties: 1
     propertyNames: {pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
     additionalProperties: {$ref: "#/$defs/scene"}
+  errors:
+    description: "work-precision figure and cost table (rules/errors.smk, granular.errors)"
+    type: object
+    additionalProperties: false
+    properties:
+      theory_accuracy_quick: {type: boolean, description: "theory_accuracy.py --quick (3 timing repeats instead of 7)"}
+      points_per_decade: {type: integer, minimum: 1, description: "error traces are thinned to this many points per decade of CPU time"}
+  validation:
+    description: >
+      Engine validation against exact hard-sphere results (rules/validation.smk,
+      granular.validation): one optional section per scene; tolerances are fixed here, before
+      the runs, and never widened to pass.
+    type: object
+    additionalProperties: false
+    properties:
+      elastic:
+        description: "elastic periodic gas: Maxwell-Boltzmann, Enskog-CS collision rate, CS pressure (reduced units sigma = m = T = 1)"
+        type: object
+        additionalProperties: false
+        required: [phi, N, coll_per_particle, warmup_per_particle, n_snapshots, tol_rate, tol_Z, ks_p_min]
+        properties:
+          phi: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0, maximum: 0.45}}
+          N: {type: integer, minimum: 27}
+          coll_per_particle: {type: number, exclusiveMinimum: 0, description: "pair collisions per particle sampled"}
+          warmup_per_particle: {type: number, minimum: 0}
+          n_snapshots: {type: integer, minimum: 1, description: "velocity snapshots pooled for the KS test"}
+          tol_rate: {type: number, exclusiveMinimum: 0}
+          tol_Z: {type: number, exclusiveMinimum: 0}
+          ks_p_min: {type: number, exclusiveMinimum: 0, maximum: 1}
+          seed: {type: integer, minimum: 0}
+      haff:
+        description: "homogeneous cooling against Haff's law (periodic, T0 = 1)"
+        type: object
+        additionalProperties: false
+        required: [e_p, N, phi, T_end, n_samples, n_runs, warmup_per_particle, tol, flow_max]
+        properties:
+          e_p: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}}
+          N: {type: integer, minimum: 27}
+          phi: {type: number, exclusiveMinimum: 0, maximum: 0.45}
+          T_end: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: "run until Haff predicts T/T0 = T_end"}
+          n_samples: {type: integer, minimum: 8}
+          n_runs: {type: integer, minimum: 1, description: "independent replicate runs per e_p"}
+          warmup_per_particle: {type: number, minimum: 0}
+          tol: {type: number, exclusiveMinimum: 0}
+          flow_max: {type: number, exclusiveMinimum: 0, description: "homogeneity: max flow energy / uncorrelated value"}
+          seed: {type: integer, minimum: 0}
+      gravity:
+        description: "elastic gas on an elastic static bottom: isotropy, exact finite-N T(z), barometric n(z), energy drift"
+        type: object
+        additionalProperties: false
+        required: [N, r_p, L, T0, anisotropy, t_warmup, n_coll, dt_sample, dz, z_max, n_batches, min_counts,
+                   z_fit_min, tol_drift, tol_slope, iso_p_min]
+        properties:
+          N: {type: integer, minimum: 2}
+          r_p: {type: number, exclusiveMinimum: 0}
+          L: {type: number, exclusiveMinimum: 0}
+          T0: {type: number, exclusiveMinimum: 0}
+          anisotropy: {type: number, exclusiveMinimum: 0, description: "initial T_z/T_x (uniform velocities)"}
+          t_warmup: {type: number, minimum: 0}
+          n_coll: {type: number, exclusiveMinimum: 0, description: "collisions (all kinds) of the run, warm-up included"}
+          dt_sample: {type: number, exclusiveMinimum: 0}
+          dz: {type: number, exclusiveMinimum: 0}
+          z_max: {type: number, exclusiveMinimum: 0}
+          n_batches: {type: integer, minimum: 2}
+          min_counts: {type: number, minimum: 0, description: "profile bins with fewer particle-samples are not used"}
+          z_fit_min: {type: number, minimum: 0}
+          tol_drift: {type: number, exclusiveMinimum: 0}
+          tol_slope: {type: number, exclusiveMinimum: 0}
+          iso_p_min: {type: number, exclusiveMinimum: 0, maximum: 1}
+          seed: {type: integer, minimum: 0}
+      plate:
+        description: "one elastic ball on a sine plate: period-1 orbits and the exact impact map (mpmath)"
+        type: object
+        additionalProperties: false
+        required: [f, g, r_p, L, Gamma_stable, n_bounces_stable, tol_fixed, Gamma_unstable, Gamma_chaotic, h0_chaotic,
+                   n_bounces_compare, dps, tol_t, shadow_factor, floor_t, tol_growth]
+        properties:
+          f: {type: number, exclusiveMinimum: 0}
+          g: {type: number, exclusiveMinimum: 0}
+          r_p: {type: number, exclusiveMinimum: 0}
+          L: {type: number, exclusiveMinimum: 0}
+          Gamma_stable: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+          n_bounces_stable: {type: integer, minimum: 1}
+          tol_fixed: {type: number, exclusiveMinimum: 0}
+          Gamma_unstable: {type: number, exclusiveMinimum: 1}
+          Gamma_chaotic: {type: array, items: {type: number, exclusiveMinimum: 0}}
+          h0_chaotic: {type: number, exclusiveMinimum: 0, description: "chaotic runs start at rest this high above the plate's mean [m]"}
+          n_bounces_compare: {type: integer, minimum: 3}
+          dps: {type: integer, minimum: 20}
+          tol_t: {type: number, exclusiveMinimum: 0}
+          shadow_factor: {type: number, minimum: 1}
+          floor_t: {type: number, minimum: 0}
+          tol_growth: {type: number, exclusiveMinimum: 0}
+      speed:
+        description: "collisions per CPU second of the elastic periodic gas (scripts/bench_engine.py)"
+        type: object
+        additionalProperties: false
+        required: [N, phi, n_coll, repeats]
+        properties:
+          N: {type: integer, minimum: 27}
+          phi: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0, maximum: 0.45}}
+          n_coll: {type: number, exclusiveMinimum: 0}
+          repeats: {type: integer, minimum: 1}
+          reference_collisions_per_s: {type: number, exclusiveMinimum: 0}
+  stability:
+    description: "numerical-stability suite (rules/stability.smk, granular.stability): one job per case"
+    type: object
+    additionalProperties: false
+    properties:
+      level: {enum: [quick, full], description: "quick: seconds per case (tests); full: the scene (minutes)"}
+      cases:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {type: string, pattern: "^[A-Za-z0-9_.]+$"}
+        description: "case names (default: all; `python scripts/stability.py list`); unknown names fail at parse time"
+      wall_s: {type: number, exclusiveMinimum: 0, description: "wall-clock guard per case [s] (default: the case's own)"}
 
 $defs:
   physics:

@@ -974,14 +974,16 @@ def case_theory_FG_limits(level):
     def worst_over(ths):
         worst = {"G": 0.0, "F": 0.0, "F1": 0.0, "h": 0.0, "K": 0.0}
         for th in ths:
+            # enough digits that 1 - theta is exact in the reference (theta down to 5e-324)
+            dps = max(60, int(-math.log10(th)) + 40) if th > 0 else 60
             for e in (0.0, 0.5, 1.0):
-                fm, gm = T.FG_mp(th, e, dps=60)
+                fm, gm = T.FG_mp(th, e, dps=dps)
                 worst["G"] = _nmax(worst["G"], _err(T.G(th), gm))
                 if fm != 0:
                     key = "F1" if e == 1.0 else "F"
                     worst[key] = _nmax(worst[key], _err(T.F(th, e), fm))
             # h and K of the divided eq. (11), in mpmath from A, B (no series)
-            with mp.workdps(60):
+            with mp.workdps(dps):
                 t = mp.mpf(th)
                 a = 1 - t
                 if a != 0:

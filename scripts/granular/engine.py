@@ -338,6 +338,17 @@ def plate_time_sine(z, vz, t, P):
 
 
 @njit(cache=True)
+def triangle_segment(t, per, speed):
+    """End time and plate velocity of the triangle's linear piece containing t: rising on
+    [k-1/4, k+1/4) periods, falling on [k+1/4, k+3/4)."""
+    p = t / per
+    k = math.floor(p + 0.25)
+    if p + 0.25 - k < 0.5:
+        return (k + 0.25) * per, speed
+    return (k + 0.75) * per, -speed
+
+
+@njit(cache=True)
 def plate_time_lin(z, vz, t, P, I):
     """Earliest contact with a plate that moves piecewise linearly (triangle, or static).
 
@@ -356,15 +367,7 @@ def plate_time_lin(z, vz, t, P, I):
     if z - r > a:                      # skip the flight above the plate's reach
         s = fall_time(z - r - a, vz, g)
     t = t0 + s
-    # the segment containing t: rising on [k-1/4, k+1/4) periods, falling on [k+1/4, k+3/4)
-    p = t / per
-    k = math.floor(p + 0.25)
-    if p + 0.25 - k < 0.5:
-        t_end = (k + 0.25) * per
-        vb = speed
-    else:
-        t_end = (k + 0.75) * per
-        vb = -speed
+    t_end, vb = triangle_segment(t, per, speed)
     zb = plate_z(t, P, I)
     for _ in range(10000000):
         zt = z + (vz - 0.5 * g * s) * s
@@ -390,14 +393,7 @@ def plate_time_lin(z, vz, t, P, I):
         if zt - r > a and vzt > 0.0:   # left the plate's reach upwards: wait for the way down
             s = s + fall_time(zt - r - a, vzt, g)
             t = t0 + s
-            p = t / per
-            k = math.floor(p + 0.25)
-            if p + 0.25 - k < 0.5:
-                t_end = (k + 0.25) * per
-                vb = speed
-            else:
-                t_end = (k + 0.75) * per
-                vb = -speed
+            t_end, vb = triangle_segment(t, per, speed)
             zb = plate_z(t, P, I)
     return INF
 

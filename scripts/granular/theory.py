@@ -76,13 +76,8 @@ from functools import lru_cache
 import numpy as np
 from scipy import integrate, optimize, special
 
-try:  # the project's common input-error type (names the parameter)
-    from .params import ParameterError
-except Exception:  # pragma: no cover - standalone use of this module
-    class ParameterError(ValueError):
-        def __init__(self, name, message):
-            self.name = name
-            super().__init__(f"invalid parameter '{name}': {message}")
+from .params import ParameterError  # the project's common input-error type (names the parameter)
+from .params import _number        # number conversion with the same named errors as the engine
 
 G_DEFAULT = 9.81
 DRIVES = ("sine", "triangle")
@@ -826,15 +821,7 @@ def validate(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact"):
     """Check and convert the model's inputs; raises ParameterError naming the parameter."""
     out = {}
     for name, val in (("N", N), ("r_p", r_p), ("L", L), ("e_p", e_p), ("e_w", e_w), ("a", a), ("f", f), ("g", g)):
-        if isinstance(val, bool) or val is None:
-            raise ParameterError(name, f"expected a number, got {val!r}")
-        try:
-            x = float(val)
-        except (TypeError, ValueError):
-            raise ParameterError(name, f"expected a number, got {val!r}") from None
-        if not math.isfinite(x):
-            raise ParameterError(name, f"must be finite, got {val!r}")
-        out[name] = x
+        out[name] = _number(name, val)
     if out["N"] < 1:
         raise ParameterError("N", f"need at least one particle, got {N}")
     for name in ("r_p", "L", "g"):

@@ -19,7 +19,13 @@ sys.path.insert(0, str(Path(workflow.basedir) / "scripts"))
 from granular import workflow as wf  # noqa: E402  (pure Python: grid expansion, run merging, names)
 
 
-configfile: "config.yaml"
+# A --configfile replaces config.yaml; it is never merged into it (the scenes would mix). That is
+# what --replace-workflow-config asks for, but Snakemake 9.27 does not pass that flag on to cluster
+# jobs, which then re-read config.yaml under the given file and compute other params (seen with
+# profiles/slurm). Skipping the directive when a config file is given acts the same in every process.
+if not workflow.overwrite_configfiles:
+
+    configfile: "config.yaml"
 
 
 validate(config, "scripts/schemas/config.schema.yaml")
@@ -101,8 +107,8 @@ rule numba_cache:
         f"{RESULTS}/benchmarks/numba_cache.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=20,
+        mem_mb=1000,
+        runtime=10,
     conda:
         "envs/environment.yaml"
     script:
@@ -122,9 +128,11 @@ rule simulate:
         f"{RESULTS}/logs/simulate/{{family}}/{{point}}.log",
     benchmark:
         f"{RESULTS}/benchmarks/simulate/{{family}}/{{point}}.tsv"
+    group:
+        "simulate"  # cluster only: profiles/slurm submits several runs per SLURM job
     threads: 1
     resources:
-        mem_mb=1500,
+        mem_mb=1000,
         runtime=lambda w: wf.runtime_minutes(run_of(w).control),
     conda:
         "envs/environment.yaml"
@@ -151,7 +159,7 @@ rule aggregate:
         f"{RESULTS}/benchmarks/aggregate/{{scene}}.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=10,
     conda:
         "envs/environment.yaml"
@@ -173,8 +181,8 @@ rule theory:
         f"{RESULTS}/benchmarks/theory/{{scene}}.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=30,
+        mem_mb=1000,
+        runtime=10,
     conda:
         "envs/environment.yaml"
     script:
@@ -203,7 +211,7 @@ for _fig in FIGS:
             f"{RESULTS}/benchmarks/{_fig}.tsv"
         threads: 1
         resources:
-            mem_mb=2000,
+            mem_mb=1000,
             runtime=10,
         conda:
             "envs/environment.yaml"
@@ -232,7 +240,7 @@ rule summary:
         f"{RESULTS}/benchmarks/summary.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=10,
     conda:
         "envs/environment.yaml"

@@ -9,6 +9,9 @@ dependencies:
   - pip
   - pip:
       - snakemake==9.27.1
+      - snakemake-executor-plugin-slurm==2.8.0
+      - snakemake-executor-plugin-slurm-jobstep==0.6.1
+      - throttler==1.2.3
       - numpy==2.4.6
       - scipy==1.17.1
       - numba==0.68.1

@@ -3,7 +3,8 @@
 #
 #   theory_accuracy   results/theory/accuracy.nc          F, G error and time per method
 #   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc
-#   cost_table        paper_figures/COST.md               (terminal target) + results/cost.json
+#   cost_table        paper_figures/COST.md, COST.json    (terminal target; COST.json: the measured
+#                                                         peaks the rules' resources are set from)
 include: "errors_common.smk"  # ERRORS, ERRORS_VERSION, error_scene_runs, cost_jobs
 
 
@@ -20,8 +21,8 @@ rule theory_accuracy:
         f"{RESULTS}/benchmarks/theory_accuracy.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=30,
+        mem_mb=1000,
+        runtime=10,
     conda:
         "../envs/environment.yaml"
     script:
@@ -49,7 +50,7 @@ rule error_vs_runtime:
         f"{RESULTS}/benchmarks/error_vs_runtime.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=10,
     conda:
         "../envs/environment.yaml"
@@ -65,7 +66,7 @@ rule cost_table:
         other=lambda w: globals().get("VALIDATION_OUTPUTS", []),  # rules/validation.smk, if included
     output:
         md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),
-        data=f"{RESULTS}/cost.json",
+        data=f"{FIGURES}/COST.json",
     params:
         jobs=cost_jobs()[0],
         groups=cost_jobs()[1],

@@ -46,9 +46,11 @@ rule stability_case:
         f"{RESULTS}/logs/stability/{{stab_case}}.log",
     benchmark:
         f"{RESULTS}/benchmarks/stability/{{stab_case}}.tsv"
+    group:
+        "stability"  # cluster only (profiles/slurm)
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=lambda w: int(STAB_WALL[w.stab_case] // 60) + 5,
     conda:
         "../envs/environment.yaml"

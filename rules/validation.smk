@@ -46,10 +46,12 @@ rule validation_scene:
         f"{RESULTS}/logs/validation/{{vscene}}.log",
     benchmark:
         f"{RESULTS}/benchmarks/validation/{{vscene}}.tsv"
+    group:
+        "validation"  # cluster only (profiles/slurm)
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=30,
+        mem_mb=1000,
+        runtime=10,
     conda:
         "../envs/environment.yaml"
     script:
@@ -72,8 +74,8 @@ rule validation_speed:
         f"{RESULTS}/benchmarks/validation/speed.tsv"
     threads: 2
     resources:
-        mem_mb=3000,
-        runtime=30,
+        mem_mb=1000,
+        runtime=10,
     conda:
         "../envs/environment.yaml"
     script:
@@ -97,7 +99,7 @@ rule validation_report:
         f"{RESULTS}/benchmarks/validation/report.tsv"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=10,
     conda:
         "../envs/environment.yaml"

@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from granular import theory as T  # noqa: E402
+from granular.io import provenance  # noqa: E402
 
 THETAS = np.array([1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.75, 0.9, 0.99, 0.999999, 1.0, 1.01, 1.2, 1.5])
 E_PS = (0.3, 0.9)
@@ -85,7 +86,7 @@ def main(argv=None):
     ds["time_per_eval_s"].attrs.update(units="s", long_name="median time of one (F, G) evaluation at one theta")
     ds["method"].attrs.update(long_name="evaluation method of the collision integrals")
     ds.attrs.update(theta_grid=THETAS, e_p_values=np.array(E_PS), reference="closed form in mpmath, 50 digits",
-                    reference_vs_mpmath_quadrature=ref_check, Conventions="CF-1.8")
+                    reference_vs_mpmath_quadrature=ref_check, **provenance())
     T.write_dataset(ds, a.out)
     print(f"reference check (mpmath closed form vs mpmath quadrature): {ref_check:.1e}")
     print(f"{'method':26s} {'max rel err F':>14s} {'max rel err G':>14s} {'time/eval [s]':>14s}")

@@ -61,13 +61,13 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
     groups = {"fig1": ["numba_cache", "simulate/a", "fig1"], "fig2": ["numba_cache", "simulate/b", "fig2"]}
     t = ER.cost_tables(jobs, groups)
     assert t["per_rule"]["simulate"] == {"jobs": 2, "measured": 2, "cpu_time_s": 147.0, "wall_time_s": 150.0,
-                                         "max_rss_mb": 250.0}
+                                         "longest_job_s": 100.0, "max_rss_mb": 250.0}
     assert t["per_figure"]["fig1"]["cpu_time_s"] == pytest.approx(9 + 98 + 1.5)
     assert t["per_figure"]["fig2"]["measured"] == 2 and t["missing"] == ["fig2"]
     assert t["total"]["cpu_time_s"] == pytest.approx(157.5) and t["total"]["max_rss_mb"] == 300.0
     assert t["total"]["wall_time_2cores_estimate_s"] == pytest.approx(100.0)   # the longest job dominates
     md = ER.cost_markdown(t)
-    assert "| `simulate` | 2 | 147.0 | 150.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
+    assert "| `simulate` | 2 | 147.0 | 150.0 | 100.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
     bench("validation/elastic", 5, 4, 100)
     extra = ER.other_benchmarks(tmp_path, jobs)
     assert list(extra) == ["validation/elastic"] and extra["validation/elastic"]["rule"] == "validation"

@@ -227,8 +227,9 @@ def planned_jobs(cwd, *args):
     assert r.returncode == 0, r.stdout + r.stderr
     out = r.stdout + r.stderr
     jobs = []
-    for m in re.finditer(r"^(?:local)?rule (\w+):\n((?:    .*\n)+)", out, re.M):
-        o = re.search(r"^    output: (.*)$", m.group(2), re.M)
+    # jobs of a group (`group:` directive) are printed indented under "Group job ..."
+    for m in re.finditer(r"^ *(?:local)?rule (\w+):\n((?: {4,}.*\n)+)", out, re.M):
+        o = re.search(r"^ +output: (.*)$", m.group(2), re.M)
         jobs.append((m.group(1), o.group(1).split(",")[0].strip() if o else ""))
     return sorted(jobs)
 
@@ -509,7 +510,7 @@ def test_e2e_error_vs_runtime_and_cost_table(e2e):
         np.testing.assert_array_equal(f["time_per_eval_s"].values, acc["time_per_eval_s"].values)
         np.testing.assert_array_equal(f["max_rel_error_F"].values, acc["max_rel_error_F"].values)
         assert acc["max_rel_error"].values[list(acc["method"].values).index("closed_form")] < 1e-12
-    cost = json.loads((res / "cost.json").read_text())
+    cost = json.loads((res / "paper_figures/COST.json").read_text())
     assert cost["missing"] == []                                               # every job left a benchmark
     assert cost["total"]["jobs"] >= len(plan.runs) + 2 * len(plan.scenes) + 5
     for fig in ("fig1", "fig2", "fig3", "fig4", "fig5", "error_vs_runtime", "summary", "all"):
@@ -517,6 +518,8 @@ def test_e2e_error_vs_runtime_and_cost_table(e2e):
     assert cost["per_rule"]["simulate"]["jobs"] == len(plan.runs)
     sim = sum(v["cpu_time"] for k, v in cost["jobs"].items() if k.startswith("simulate/"))
     assert cost["per_rule"]["simulate"]["cpu_time_s"] == pytest.approx(sim)
+    longest = max(v["s"] for k, v in cost["jobs"].items() if k.startswith("simulate/"))
+    assert cost["per_rule"]["simulate"]["longest_job_s"] == pytest.approx(longest)
     assert cost["per_figure"]["fig3"]["cpu_time_s"] < cost["per_figure"]["all"]["cpu_time_s"]
     md = (res / "paper_figures/COST.md").read_text()
     assert "| `simulate` |" in md and "| `fig3` |" in md and "Total:" in md

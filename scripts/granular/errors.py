@@ -233,6 +233,7 @@ def cost_tables(jobs: dict, groups: dict):
         return {"jobs": len(ids), "measured": len(have),
                 "cpu_time_s": float(sum(nan0(b.get("cpu_time")) for b in have)),
                 "wall_time_s": float(sum(nan0(b.get("s")) for b in have)),
+                "longest_job_s": float(max([nan0(b.get("s")) for b in have] or [0.0])),
                 "max_rss_mb": float(max([nan0(b.get("max_rss")) for b in have] or [0.0]))}
 
     rules = sorted({v["rule"] for v in jobs.values()})
@@ -256,19 +257,20 @@ def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
              "(user + system CPU seconds of the job's processes), `s` (wall seconds), `max_rss` (peak "
              "resident memory, MB). Per figure: summed over the jobs of its dependency cone (the shared "
              "numba_cache job and shared runs count in every figure that needs them, so the figure rows "
-             "do not add up to the total).", "",
+             "do not add up to the total). Per rule, the longest job and the peak RSS are what the rules' "
+             "`resources` (mem_mb, runtime) are set from (the same numbers: COST.json).", "",
              f"**Total: {tot['measured']} of {tot['jobs']} jobs measured, CPU time {_fmt_s(tot['cpu_time_s'])} s "
              f"({tot['cpu_time_s'] / 3600:.2f} h), wall time summed over jobs {_fmt_s(tot['wall_time_s'])} s, "
              f"peak memory of any job {tot['max_rss_mb']:.0f} MB. On 2 cores: about "
              f"{_fmt_s(tot['wall_time_2cores_estimate_s'])} s ({tot['wall_time_2cores_estimate_s'] / 60:.1f} min) "
              "(max of summed wall time / 2 and the longest job; Snakemake's own overhead not included).**", ""]
     for head, key in (("Per figure / target", "per_figure"), ("Per rule", "per_rule")):
-        lines += [f"## {head}", "", "| | jobs | CPU time [s] | wall time [s] | peak RSS [MB] |",
-                  "|---|---:|---:|---:|---:|"]
+        lines += [f"## {head}", "", "| | jobs | CPU time [s] | wall time [s] | longest job [s] | peak RSS [MB] |",
+                  "|---|---:|---:|---:|---:|---:|"]
         for name, r in t[key].items():
             meas = "" if r["measured"] == r["jobs"] else f" ({r['measured']} measured)"
             lines.append(f"| `{name}` | {r['jobs']}{meas} | {_fmt_s(r['cpu_time_s'])} | {_fmt_s(r['wall_time_s'])} "
-                         f"| {r['max_rss_mb']:.0f} |")
+                         f"| {_fmt_s(r['longest_job_s'])} | {r['max_rss_mb']:.0f} |")
         lines.append("")
     if t["missing"]:
         lines += ["## Missing benchmarks", "", "Jobs without a benchmark file (not run in this results/ tree):", ""]

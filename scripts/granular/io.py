@@ -13,7 +13,8 @@ A run file (``results/runs/<drive>/<point>.nc``) written by :func:`granular.run.
 * attributes: every physical, run-control and diagnostics parameter under its own name, the counts
   (``n_collisions``, ``n_collisions_pp``, ``n_collisions_wall``, ``n_collisions_plate``, ``n_events``,
   ``n_guard``), ``sim_time_s``, ``wall_time_s``, ``cpu_time_s``, ``stop_reason``, the steady-state
-  evidence and provenance (``git_commit``, ``code_version``, package versions, ``created``).
+  evidence and provenance (``git_commit``, ``code_version``, package versions, ``created``, and
+  ``slurm_job_id`` when the run was a SLURM job).
 """
 from __future__ import annotations
 
@@ -96,6 +97,8 @@ def provenance() -> dict:
         "version_xarray": xarray.__version__,
         "version_netCDF4": netCDF4.__version__,
         "Conventions": "CF-1.8",
+        # which batch job made the file, when it ran under SLURM (profiles/slurm)
+        **({"slurm_job_id": os.environ["SLURM_JOB_ID"]} if os.environ.get("SLURM_JOB_ID") else {}),
     }
 
 

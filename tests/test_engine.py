@@ -414,11 +414,12 @@ def test_tournament_tree_matches_argmin():
     ev_t = np.full(M, np.inf)
     ev_t[:50] = rng.uniform(0, 1, 50)
     tree = np.zeros(2 * M, dtype=np.int64)
-    E.tree_build(ev_t, tree, M)
+    tree_t = np.zeros(2 * M)
+    E.tree_build(ev_t, tree, tree_t, M)
     for _ in range(5000):
         s = int(rng.integers(0, 50))
         ev_t[s] = rng.uniform(0, 1) if rng.uniform() < 0.9 else np.inf
-        E.tree_update(s, ev_t, tree, M)
+        E.tree_update(s, ev_t, tree, tree_t, M)
         assert ev_t[tree[1]] == ev_t.min()
 
 

@@ -19,7 +19,8 @@ Event calendar (one event per slot; slots 0..N-1 are the particles, slot N is th
                            i's next cell crossing (kept apart, so a crossing rescans only the
                            9 cells that became adjacent, not all 27)
     ev_t[s]                the slot's next event time, min(coll_t, cross_t) for a particle
-    tree[1..2M-1]          a tournament tree over the M >= N+1 slots: tree[1] is the next event
+    tree[1..2M-1]          a tournament tree over the M >= N+1 slots: tree[1] is the next event;
+    tree_t[k]              the time of node k's winner (leaf M+s: ev_t[s])
 
 Free flight is a parabola under gravity g along -z; the relative motion of a pair is linear,
 so pair collision times are roots of a quadratic; side-wall and cell-face times are linear
@@ -175,7 +176,7 @@ def plate_v(t, P, I):
 # =============================================================================================
 # free flight
 # =============================================================================================
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(i, t, pos, vel, tp, P):
     """Move particle i along its parabola to time t (updates its clock)."""
     dt = t - tp[i]
@@ -403,7 +404,7 @@ def cell_index(cx, cy, cz, I):
     return (cz * I[I_NCX] + cy) * I[I_NCX] + cx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
     """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
     best = INF
@@ -441,9 +442,9 @@ def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz
     return best, face
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-            ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+            ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
@@ -593,7 +594,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                                     ev_partner[j] = i
                                     ev_pcount[j] = ncoll[i]
                                     ev_t[j] = min(tt, cross_t[j])
-                                    tree_update(j, ev_t, tree, M)
+                                    tree_update(j, ev_t, tree, tree_t, M)
                     j = cell_next[j]
 
     coll_t[i] = best
@@ -601,41 +602,48 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     ev_partner[i] = bpart
     ev_pcount[i] = bcount
     ev_t[i] = min(best, cross_t[i])
-    tree_update(i, ev_t, tree, M)
+    tree_update(i, ev_t, tree, tree_t, M)
 
 
 # =============================================================================================
 # event calendar: tournament tree
 # =============================================================================================
-@njit(cache=True)
-def tree_update(s, ev_t, tree, M):
-    """Slot s's time changed: replay the matches on its path to the root. Once a match's
-    winner is unchanged and is not s, nothing above it can change, so stop there."""
-    k = (M + s) >> 1
+@njit(cache=True, inline="always")
+def tree_update(s, ev_t, tree, tree_t, M):
+    """Slot s's time changed: replay the matches on its path to the root. Every node keeps its
+    winner and the winner's time, so a match reads just the two children (side by side in
+    memory). Once a node comes out unchanged, nothing above it can change, so stop there."""
+    k = M + s
+    tree_t[k] = ev_t[s]
+    k >>= 1
     while k >= 1:
-        a = tree[2 * k]
-        b = tree[2 * k + 1]
-        w = a if ev_t[a] <= ev_t[b] else b
-        if w == tree[k] and w != s:
+        a = 2 * k
+        if tree_t[a + 1] < tree_t[a]:               # ties go to the left (lower slot)
+            a += 1
+        if tree[k] == tree[a] and tree_t[k] == tree_t[a]:
             return
-        tree[k] = w
+        tree[k] = tree[a]
+        tree_t[k] = tree_t[a]
         k >>= 1
 
 
 @njit(cache=True)
-def tree_build(ev_t, tree, M):
+def tree_build(ev_t, tree, tree_t, M):
     for s in range(M):
         tree[M + s] = s
+        tree_t[M + s] = ev_t[s]
     for k in range(M - 1, 0, -1):
-        a = tree[2 * k]
-        b = tree[2 * k + 1]
-        tree[k] = a if ev_t[a] <= ev_t[b] else b
+        a = 2 * k
+        if tree_t[a + 1] < tree_t[a]:
+            a += 1
+        tree[k] = tree[a]
+        tree_t[k] = tree_t[a]
 
 
 # =============================================================================================
 # cell lists
 # =============================================================================================
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_remove(i, cell_of, cell_head, cell_next, cell_prev):
     c = cell_of[i]
     p = cell_prev[i]
@@ -649,7 +657,7 @@ def cell_remove(i, cell_of, cell_head, cell_next, cell_prev):
     cell_of[i] = -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev):
     h = cell_head[c]
     cell_next[i] = h
@@ -738,7 +746,7 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
 # =============================================================================================
 @njit(cache=True)
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
-               ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, cell_prev, plate_t,
+               ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, plate_t,
                plate_n, P, I, C, S, acc, prof, hist, max_events):
     """Process events until n_samples more samples have been taken, or max_events events have
     been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
@@ -766,17 +774,17 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             I[I_KS] += 1
             C[C_SAMPLES] += 1
             ev_t[N] = P[P_T0S] + I[I_KS] * P[P_DT]
-            tree_update(N, ev_t, tree, M)
+            tree_update(N, ev_t, tree, tree_t, M)
             continue
         i = s
         typ = EV_CELL if cross_t[i] <= coll_t[i] and cross_t[i] < INF else ev_type[i]
-        if typ == EV_PAIR:                             # ---- pair collision
+        j = -1                                         # the partner, after a pair collision
+        face = -1                                      # the face crossed, after a cell crossing
+        if typ == EV_PAIR and ncoll[ev_partner[i]] != ev_pcount[i]:
+            C[C_INVALID] += 1                          # ---- stale pair event (the partner collided
+                                                       # since): re-predict i, whose course stands
+        elif typ == EV_PAIR:                           # ---- pair collision
             j = ev_partner[i]
-            if ncoll[j] != ev_pcount[i]:
-                C[C_INVALID] += 1
-                predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                        ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
-                continue
             advance(i, t, pos, vel, tp, P)
             advance(j, t, pos, vel, tp, P)
             e = ep
@@ -794,10 +802,6 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             tlast[i] = t
             tlast[j] = t
             C[C_PP] += 1
-            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
-            predict(j, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         elif typ == EV_CELL:                           # ---- cell crossing
             face = cross_face[i]
             c = cell_of[i]
@@ -839,9 +843,6 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             cell_remove(i, cell_of, cell_head, cell_next, cell_prev)
             cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev)
             C[C_CELL] += 1
-            predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
-                    ev_partner, ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n,
-                    P, I, C)
         elif typ == EV_WALL:                           # ---- side wall
             # Only the normal component changes. The particle is NOT advanced: its vertical
             # parabola (and the plate time predicted from it) must stay bit-identical, so the
@@ -863,8 +864,6 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             ncoll[i] += 1
             tlast[i] = t
             C[C_WALL] += 1
-            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         elif typ == EV_PLATE:                          # ---- vibrating bottom
             advance(i, t, pos, vel, tp, P)
             zb = plate_z(t, P, I)
@@ -882,27 +881,32 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             ncoll[i] += 1
             tlast[i] = t
             C[C_PLATE] += 1
-            predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                    ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
         else:                                          # no event left for i (cannot happen
             ev_t[i] = INF                              # with gravity; safe for static gas)
             coll_t[i] = INF
             cross_t[i] = INF
-            tree_update(i, ev_t, tree, M)
+            tree_update(i, ev_t, tree, tree_t, M)
+            continue
+        # ---- reschedule i (and j after a pair collision): the one call site of predict, which
+        # is inlined here (a call would pass and reference-count its 20 arrays every event)
+        for q in range(2 if j >= 0 else 1):
+            predict(i if q == 0 else j, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face,
+                    ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n,
+                    P, I, C)
     return k
 
 
 @njit(cache=True)
 def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
     for i in range(I[I_N]):
         ev_t[i] = INF
         coll_t[i] = INF
         cross_t[i] = INF
-    tree_build(ev_t, tree, I[I_M])
+    tree_build(ev_t, tree, tree_t, I[I_M])
     for i in range(I[I_N]):
         predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                ev_pcount, tree, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
 
 
 @njit(cache=True)
@@ -912,7 +916,7 @@ def synchronise(t, pos, vel, tp, N, P):
 
 
 @njit(cache=True)
-def rebase(shift, tp, tlast, ev_t, coll_t, cross_t, plate_t, P):
+def rebase(shift, tp, tlast, ev_t, coll_t, cross_t, plate_t, tree_t, P):
     """Subtract ``shift`` (a whole number of plate periods) from every clock, so that times, and
     with them the plate phase w t, keep full precision in long runs. Event order is unchanged."""
     for i in range(tp.shape[0]):
@@ -923,4 +927,6 @@ def rebase(shift, tp, tlast, ev_t, coll_t, cross_t, plate_t, P):
         ev_t[s] -= shift
         coll_t[s] -= shift
         cross_t[s] -= shift
+    for k in range(tree_t.shape[0]):
+        tree_t[k] -= shift
     P[P_T0S] -= shift

@@ -43,6 +43,7 @@ class State:
     ev_partner: np.ndarray
     ev_pcount: np.ndarray
     tree: np.ndarray
+    tree_t: np.ndarray
     cell_of: np.ndarray
     cell_head: np.ndarray
     cell_next: np.ndarray
@@ -57,7 +58,7 @@ class State:
 
     def arrays(self):
         return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.coll_t,
-                self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.cell_of, self.cell_head,
+                self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
                 self.cell_next, self.cell_prev, self.plate_t, self.plate_n, self.P, self.I, self.C)
 
     @property
@@ -171,15 +172,17 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     I[E.I_PROF], I[E.I_HIST], I[E.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
     I[E.I_KS] = 1
 
+    ix = np.int32                   # indices (particles, slots, cells, kinds): half the cache footprint
     st = State(pos=pos, vel=vel, tp=np.zeros(N), tlast=np.full(N, -np.inf),
                ncoll=np.zeros(N, dtype=np.int64), ev_t=np.full(M, np.inf),
                coll_t=np.full(M, np.inf), cross_t=np.full(M, np.inf),
-               cross_face=np.full(M, -1, dtype=np.int64),
-               ev_type=np.zeros(M, dtype=np.int64), ev_partner=np.full(M, -1, dtype=np.int64),
-               ev_pcount=np.zeros(M, dtype=np.int64), tree=np.zeros(2 * M, dtype=np.int64),
-               cell_of=np.full(N, -1, dtype=np.int64),
-               cell_head=np.full(ncx * ncx * ncz, -1, dtype=np.int64),
-               cell_next=np.full(N, -1, dtype=np.int64), cell_prev=np.full(N, -1, dtype=np.int64),
+               cross_face=np.full(M, -1, dtype=ix),
+               ev_type=np.zeros(M, dtype=ix), ev_partner=np.full(M, -1, dtype=ix),
+               ev_pcount=np.zeros(M, dtype=np.int64), tree=np.zeros(2 * M, dtype=ix),
+               tree_t=np.full(2 * M, np.inf),
+               cell_of=np.full(N, -1, dtype=ix),
+               cell_head=np.full(ncx * ncx * ncz, -1, dtype=ix),
+               cell_next=np.full(N, -1, dtype=ix), cell_prev=np.full(N, -1, dtype=ix),
                plate_t=np.full(N, -np.inf), plate_n=np.full(N, -1, dtype=np.int64),
                P=P, I=I, C=np.zeros(E.NC, dtype=np.int64))
     for i in range(N):
@@ -188,7 +191,7 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
     E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t,
                   st.cross_face, st.ev_type, st.ev_partner,
-                  st.ev_pcount, st.tree, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
+                  st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
                   st.plate_n, st.P, st.I, st.C)
     return st
 
@@ -202,7 +205,7 @@ def rebase(st: State, ph: Physics):
     else:
         shift = math.floor(t)
     if shift > 0:
-        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.P)
+        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
         st.t_offset += shift
 
 

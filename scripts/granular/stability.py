@@ -313,7 +313,7 @@ def _hcs_run(ph, t_c, n_coll_per_particle, seed, T0=1.0, n_cycles=20):
 
 def _predict_args(st):
     return (st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t, st.cross_face, st.ev_type,
-            st.ev_partner, st.ev_pcount, st.tree, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
+            st.ev_partner, st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
             st.plate_n, st.P, st.I, st.C)
 
 
@@ -684,7 +684,7 @@ def case_single_sine_qin(level):
     for k in range(n):
         st = R.make_state(ph, ctrl, diag, pos=np.array([[x, x, z0]]), vel=np.array([[0.0, 0.0, -c_in]]))
         shift = -rng.uniform(0.0, per)
-        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.P)
+        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
         st.plate_n[:] = -1                       # not a whole period: the cached plate time is stale
         E.predict_all(-shift, *_predict_args(st))
         S, _, _, _ = R.advance_samples(st, 1)

@@ -10,6 +10,7 @@
 
 SLURM_TEST_MARK="# written by granular tests/cluster/slurm_cluster.sh"
 SLURM_PIDS=()
+SLURM_CLUSTER=""
 SLURM_WROTE_ETC=0
 
 _log() { echo "[slurm_cluster] $*" >&2; }
@@ -48,6 +49,7 @@ slurm_up() {
         return 1
     fi
     mkdir -p "$D"/{munge,spool/ctld,spool/d,log}
+    SLURM_CLUSTER="granulartest$$"      # tags every job process (see _our_job_procs)
     chmod 700 "$D/munge"
     host=$(hostname -s)
     cpus=$(nproc)
@@ -64,7 +66,7 @@ slurm_up() {
 
     cat >"$D/slurm.conf" <<EOF
 $SLURM_TEST_MARK (for $D); removed by slurm_down
-ClusterName=granular-test
+ClusterName=$SLURM_CLUSTER
 SlurmctldHost=$host
 SlurmUser=root
 SlurmdUser=root
@@ -93,6 +95,8 @@ JobAcctGatherType=jobacct_gather/none
 JobCompType=jobcomp/filetxt
 JobCompLoc=$D/log/jobcomp.txt
 MinJobAge=3600
+# a cancelled job's processes get SIGKILL 5 s after SIGTERM (default 30 s)
+KillWait=5
 ReturnToService=2
 NodeName=$host CPUs=$cpus RealMemory=$mem_mb State=UNKNOWN
 PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
@@ -112,10 +116,29 @@ EOF
     _log "up: node $host, $cpus CPUs, ${mem_mb} MB; daemons ${SLURM_PIDS[*]}"
 }
 
+_our_job_procs() {  # processes of this cluster's jobs: slurmd puts SLURM_CLUSTER_NAME in their environment
+    [ -n "$SLURM_CLUSTER" ] || return 0
+    local e p
+    for e in /proc/[0-9]*/environ; do
+        p=${e#/proc/}; p=${p%/environ}
+        [ "$p" = $$ ] && continue
+        { tr '\0' '\n' <"$e"; } 2>/dev/null | grep -qx "SLURM_CLUSTER_NAME=$SLURM_CLUSTER" && echo "$p"
+    done
+    return 0
+}
+
 slurm_down() {
+    local left
     if [ ${#SLURM_PIDS[@]} -gt 0 ] && command -v scancel >/dev/null; then
         scancel --user="$(id -un)" >/dev/null 2>&1 || true     # only this private cluster's jobs
-        _wait_for 30 bash -c '[ -z "$(squeue -h -t PD,R,CG 2>/dev/null)" ]' || true
+        # proctrack/linuxproc loses a job's processes once their parent exits, so wait for the
+        # processes themselves (SIGTERM, SIGKILL after KillWait), then kill what is left
+        for _ in $(seq 60); do [ -z "$(_our_job_procs)" ] && break; sleep 0.25; done
+        left=$(_our_job_procs)
+        if [ -n "$left" ]; then
+            _log "killing job processes that outlived scancel: $(echo $left)"
+            kill -9 $left 2>/dev/null || true
+        fi
     fi
     local pid
     for ((k = ${#SLURM_PIDS[@]} - 1; k >= 0; k--)); do     # slurmd, slurmctld, munged
@@ -127,6 +150,7 @@ slurm_down() {
     done
     [ ${#SLURM_PIDS[@]} -gt 0 ] && _log "stopped daemons ${SLURM_PIDS[*]}"
     SLURM_PIDS=()
+        SLURM_CLUSTER=""
     if [ "$SLURM_WROTE_ETC" = 1 ] && head -1 /etc/slurm/slurm.conf 2>/dev/null | grep -qF "$SLURM_TEST_MARK"; then
         rm -f /etc/slurm/slurm.conf
     fi

@@ -5,12 +5,14 @@
 #
 # 1. brings up SLURM on this machine (tests/cluster/slurm_cluster.sh: installs the Debian packages
 #    if missing, starts munged, slurmctld and slurmd);
-# 2. runs tests/config_test.yaml twice, in two copies of the working tree: locally (`snakemake -j2`,
-#    profiles/default) and through SLURM (`snakemake --workflow-profile profiles/slurm`);
+# 2. runs tests/config_test.yaml twice, in two copies of the working tree: through SLURM
+#    (`snakemake --workflow-profile profiles/slurm`) and locally (`snakemake -j2`, profiles/default);
 # 3. checks (tests/cluster/check_slurm_run.py) that every job went through SLURM and that the
 #    netCDF results equal the local run's value for value;
-# 4. always (also on failure or Ctrl-C) cancels its SLURM jobs and stops only the daemons it
-#    started, by PID. KEEP=1 keeps the work directory (logs, results) for a look afterwards.
+# 4. always (also on failure, timeout or Ctrl-C) cancels its SLURM jobs, stops only the daemons it
+#    started, by PID, and fails if any process of its work directory is left. The work directory
+#    (logs, results) is kept after a failure; KEEP=1 keeps it always, KEEP=0 never.
+#    SLURM_TEST_TIMEOUT_S bounds the SLURM run (default 1800 s).
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 PY="${PYTHON:-python3}"
@@ -23,7 +25,20 @@ cleanup() {
     local rc=$?
     trap - EXIT INT TERM
     slurm_down
-    if [ "$rc" -eq 0 ] && [ -z "${KEEP:-}" ]; then rm -rf "$WORK"; else echo "work directory kept: $WORK" >&2; fi
+    sleep 1
+    local left
+    left=$(pgrep -f "$WORK" || true)          # nothing started here may outlive the test
+    if [ -n "$left" ]; then
+        echo "processes left behind (killed now): $(ps -o pid=,args= -p "${left//$'\n'/,}" | cut -c1-120)" >&2
+        kill -9 $left 2>/dev/null || true
+        rc=1
+    fi
+    # the work directory (logs, results) stays after a failure, or always with KEEP=1; KEEP=0: never
+    if [ "${KEEP:-}" = 1 ] || { [ "$rc" -ne 0 ] && [ "${KEEP:-}" != 0 ]; }; then
+        echo "work directory kept: $WORK" >&2
+    else
+        rm -rf "$WORK"
+    fi
     exit "$rc"
 }
 trap cleanup EXIT
@@ -42,14 +57,14 @@ copy_tree "$WORK/slurm"
 slurm_up "$WORK/cluster"
 
 t0=$SECONDS
+# --cores: the most cores one SLURM job (a group of simulations) may ask for; this node's count
+(cd "$WORK/slurm" && timeout -k 30 "$TIMEOUT_S" snakemake --workflow-profile profiles/slurm "${ARGS[@]}" --cores "$(nproc)") \
+    >"$WORK/slurm.log" 2>&1 || { show_tail "$WORK/slurm.log"; echo "SLURM run failed" >&2; exit 1; }
+t1=$SECONDS
 (cd "$WORK/local" && snakemake "${ARGS[@]}" --cores 2) >"$WORK/local.log" 2>&1 \
     || { show_tail "$WORK/local.log"; echo "local run failed" >&2; exit 1; }
-t1=$SECONDS
-# --cores: the most cores one SLURM job (a group of simulations) may ask for; this node's count
-(cd "$WORK/slurm" && timeout "$TIMEOUT_S" snakemake --workflow-profile profiles/slurm "${ARGS[@]}" --cores "$(nproc)") \
-    >"$WORK/slurm.log" 2>&1 || { show_tail "$WORK/slurm.log"; echo "SLURM run failed" >&2; exit 1; }
 t2=$SECONDS
-echo "local run $((t1 - t0)) s, SLURM run $((t2 - t1)) s"
+echo "SLURM run $((t1 - t0)) s, local run $((t2 - t1)) s"
 
 "$PY" "$ROOT/tests/cluster/check_slurm_run.py" \
     --local "$WORK/local/results/test" --slurm "$WORK/slurm/results/test" \

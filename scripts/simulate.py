@@ -81,7 +81,26 @@ HELP = {
 }
 
 
+def join_negative_values(argv):
+    """argparse takes a value such as '-1e-3' for an option (only '-1' and '-0.5' look like numbers
+    to it): glue a number that follows an option to it ('--a', '-1e-3' -> '--a=-1e-3'), so that
+    the value reaches the validation, which names the parameter."""
+    out = []
+    for tok in argv:
+        try:
+            float(tok)
+            number = tok.startswith("-")
+        except ValueError:
+            number = False
+        if number and out and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv=None) -> int:
+    argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     _add_fields(p, Physics, "physics", HELP)

@@ -409,6 +409,22 @@ def test_jit_cache_two_processes_at_once(tmp_path):
     assert any((tmp_path / "cache").rglob("*.nbi"))
 
 
+def test_cli_takes_negative_numbers_as_values(capsys):
+    """'--a -1e-3' reaches the validation (which names a), as '--a=-1e-3' does; argparse alone
+    would read -1e-3 as an unknown option."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import simulate
+    assert simulate.join_negative_values(["--a", "-1e-3", "--g", "-2", "--drive", "sine", "--x=-1"]) == [
+        "--a=-1e-3", "--g=-2", "--drive", "sine", "--x=-1"]
+    assert simulate.join_negative_values(["--a", "1e-3", "--out", "-"]) == ["--a", "1e-3", "--out", "-"]
+    for argv in (["--a", "-1e-3"], ["--a=-1e-3"]):
+        assert simulate.main(argv + ["--out", "never.nc"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: invalid parameter 'a'"), err
+
+
 def test_tournament_tree_matches_argmin():
     M = 64
     ev_t = np.full(M, np.inf)

@@ -1304,7 +1304,7 @@ BAD_CLI = [
     ("radius_vs_box", ["--r-p", "0.02", "--L", "0.02"], "r_p"),
     ("spheres_do_not_fit", ["--boundary", "periodic", "--drive", "static", "--a", "0", "--g", "0", "--N", "100000",
                             "--L", "0.01", "--r-p", "1e-3"], "N"),
-    ("negative_amplitude", ["--a", "-1e-3"], "a"),              # as typed: argparse takes -1e-3 for a flag
+    ("negative_amplitude", ["--a", "-1e-3"], "a"),              # as typed (simulate.join_negative_values)
     ("negative_amplitude_eq", ["--a=-1e-3"], "a"),
     ("non_numeric", ["--e-w", "abc"], "e_w"),
     ("unknown_drive", ["--drive", "square"], "drive"),

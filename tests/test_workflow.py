@@ -5,7 +5,6 @@ import dataclasses
 import json
 import math
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -17,6 +16,7 @@ import yaml
 
 from granular import workflow as wf
 from granular.params import Diagnostics, Physics, RunControl, derive_seed
+from granular.stability import minimal_repo
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_CONFIG = ROOT / "tests" / "config_test.yaml"
@@ -208,14 +208,7 @@ def snakemake(cwd, *args, timeout=600):
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
-def copy_repo(dst: Path) -> Path:
-    dst.mkdir(parents=True, exist_ok=True)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "results", ".snakemake")
-    for name in ("Snakefile", "config.yaml"):
-        shutil.copy2(ROOT / name, dst / name)
-    for name in ("scripts", "envs", "profiles", "tests", "rules"):
-        shutil.copytree(ROOT / name, dst / name, ignore=ignore)
-    return dst
+copy_repo = minimal_repo      # a copy of the workflow without results/ or .snakemake/
 
 
 TEST_ARGS = ("--configfile", "tests/config_test.yaml", "--replace-workflow-config")

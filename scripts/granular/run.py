@@ -209,14 +209,20 @@ def rebase(st: State, ph: Physics):
         st.t_offset += shift
 
 
-def advance_samples(st: State, n: int, S=None, prof=None, hist=None):
-    """Run the event loop until n more samples are taken. Returns (S, prof, hist, cpu seconds)."""
+def _buffers(st: State, n: int, S, prof, hist):
+    """The sample, profile and histogram accumulators for n samples: the given ones, else zeros."""
     if S is None:
         S = np.zeros((n, E.NS))
     if prof is None:
         prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
     if hist is None:
         hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
+    return S, prof, hist
+
+
+def advance_samples(st: State, n: int, S=None, prof=None, hist=None):
+    """Run the event loop until n more samples are taken. Returns (S, prof, hist, cpu seconds)."""
+    S, prof, hist = _buffers(st, n, S, prof, hist)
     c0 = time.process_time()
     E.run_events(n, *st.arrays(), S, st.acc, prof, hist, NO_EVENT_LIMIT)
     return S, prof, hist, time.process_time() - c0
@@ -383,12 +389,7 @@ def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist
 
     A call's cost is unknown in advance (the event rate can diverge, e.g. on a weakly shaken
     plate), so the first call takes one sample and later ones are sized from the measured cost."""
-    if S is None:
-        S = np.zeros((n, E.NS))
-    if prof is None:
-        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
-    if hist is None:
-        hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
+    S, prof, hist = _buffers(st, n, S, prof, hist)
     done, used, m, max_ev = 0, 0.0, 1, 20_000
     while done < n and (used < cpu_left or done < at_least):
         m = max(1, min(m, n - done))

@@ -2,7 +2,6 @@
 and the checks that tests/cluster/test_slurm.sh applies to a live SLURM run (.ci/run runs that)."""
 import json
 import math
-import re
 import sys
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import pytest
 import xarray as xr
 import yaml
 
+from snakemake_log import parse_jobs
 from test_workflow import ROOT, copy_repo, planned_jobs, snakemake
 
 sys.path.insert(0, str(ROOT / "tests" / "cluster"))
@@ -46,17 +46,10 @@ def test_slurm_plugin_is_pinned_in_both_environment_files():
 
 
 def _dry_run_jobs(out: str):
-    """[(rule, mem_mb, runtime, group-or-None, benchmark file)] of a dry run's job blocks."""
-    jobs, group = [], None
-    for block in re.split(r"\n(?=\[[^\]]+\]\s)", out):
-        g = re.search(r"Group job (\S+) \(", block)
-        group = g.group(1) if g else None
-        for m in re.finditer(r"^\s*(local)?rule (\w+):\n((?:\s{4,}.*\n)+)", block + "\n", re.M):
-            r = re.search(r"mem_mb=(\d+).*runtime=(\d+)", m.group(3))
-            b = re.search(r"benchmark: (\S+)", m.group(3))
-            if r and not m.group(1) and m.group(2) not in TARGETS:
-                jobs.append((m.group(2), int(r.group(1)), int(r.group(2)), group, b.group(1) if b else ""))
-    return jobs
+    """[(rule, mem_mb, runtime, group-or-None, benchmark file)] of a dry run's jobs."""
+    return [(j["rule"], int(j["resources"]["mem_mb"]), int(j["resources"]["runtime"]), j["group"], j["benchmark"])
+            for j in parse_jobs(out)
+            if not j["local"] and j["rule"] not in TARGETS and "mem_mb" in j["resources"]]
 
 
 BENCH = {v["benchmark"]: v for v in COST["jobs"].values()}   # measured job by its benchmark file
@@ -71,14 +64,11 @@ def slurm_dry_run(tmp_path_factory):
     return _dry_run_jobs(r.stdout + r.stderr)
 
 
-# rules whose benchmark files share a folder, hence one row of COST.json (errors.other_benchmarks)
-SHARED_ROW = {"stability_case": "stability", "stability_summary": "stability", "render_stability": "stability",
-              "validation_scene": "validation", "validation_speed": "validation", "validation_report": "validation"}
-
-
-def _cost_label(rule):
-    label = SHARED_ROW.get(rule, rule)
-    assert label in COST["per_rule"], f"no COST.json row for rule {rule}"
+def _cost_label(bench):
+    """The COST.json row of a job: its benchmark file's first path component under benchmarks/, as
+    errors.cost_tables labels rules (stability_case, stability_summary, ... share "stability")."""
+    label = bench.split("/benchmarks/", 1)[1].split("/")[0].removesuffix(".tsv")
+    assert label in COST["per_rule"], f"no COST.json row for {bench}"
     return label
 
 
@@ -88,7 +78,7 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
     run's own budget sets its runtime."""
     seen, n_own = set(), 0
     for rule, mem, runtime, _, bench in slurm_dry_run:
-        row = COST["per_rule"][_cost_label(rule)]
+        row = COST["per_rule"][_cost_label(bench)]
         peak = row["max_rss_mb"]
         assert row["measured"] > 0 and peak > 0
         assert mem >= 2 * peak, (rule, mem, peak)

@@ -17,6 +17,7 @@ import yaml
 from granular import workflow as wf
 from granular.params import Diagnostics, Physics, RunControl, derive_seed
 from granular.stability import minimal_repo
+from snakemake_log import parse_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_CONFIG = ROOT / "tests" / "config_test.yaml"
@@ -218,13 +219,7 @@ def planned_jobs(cwd, *args):
     """(rule, output) of every job a dry run would execute."""
     r = snakemake(cwd, "-n", *args)
     assert r.returncode == 0, r.stdout + r.stderr
-    out = r.stdout + r.stderr
-    jobs = []
-    # jobs of a group (`group:` directive) are printed indented under "Group job ..."
-    for m in re.finditer(r"^ *(?:local)?rule (\w+):\n((?: {4,}.*\n)+)", out, re.M):
-        o = re.search(r"^ +output: (.*)$", m.group(2), re.M)
-        jobs.append((m.group(1), o.group(1).split(",")[0].strip() if o else ""))
-    return sorted(jobs)
+    return sorted((j["rule"], j["outputs"][0] if j["outputs"] else "") for j in parse_jobs(r.stdout + r.stderr))
 
 
 @pytest.mark.parametrize("args", [(), TEST_ARGS], ids=["config.yaml", "config_test.yaml"])

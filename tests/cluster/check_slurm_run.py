@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from snakemake_log import parse_jobs  # noqa: E402  (tests/snakemake_log.py)
+
 # fields that measure the machine, not the physics: CPU/wall clocks and when/where a file was made
 # (a scene file holds its runs' attributes as variables along the grid, hence the overlap)
 TIMING_ATTRS = {"trace_cpu_time", "time_per_eval_s", "wall_time_s", "cpu_time_s", "cpu_time_warmup_s",
@@ -29,25 +32,8 @@ TIMING_VARS = TIMING_ATTRS
 COMPARED = ("runs", "scenes", "theory", "figures")
 NOT_COMPARED = {"figures/error_vs_runtime.nc"}
 
-_RULE = re.compile(r"^\s*(local)?rule (\S+):\s*$")
-_OUTPUT = re.compile(r"^\s*output: (.*)$")
 _SUBMITTED = re.compile(r"has been submitted with SLURM jobid (\d+)")
 _JOBCOMP = re.compile(r"JobId=(\d+) .*?JobState=(\S+)")
-
-
-def parse_jobs(text: str) -> list[dict]:
-    """Job blocks of a Snakemake log: [{'rule', 'local', 'outputs'}] in order of appearance."""
-    jobs, cur = [], None
-    for line in text.splitlines():
-        m = _RULE.match(line)
-        if m:
-            cur = {"rule": m.group(2), "local": bool(m.group(1)), "outputs": []}
-            jobs.append(cur)
-            continue
-        m = _OUTPUT.match(line)
-        if m and cur is not None and not cur["outputs"]:
-            cur["outputs"] = [s.strip() for s in m.group(1).split(",") if s.strip()]
-    return jobs
 
 
 def submitted_ids(text: str) -> set[str]:

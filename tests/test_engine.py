@@ -426,17 +426,58 @@ def test_cli_takes_negative_numbers_as_values(capsys):
 
 
 def test_tournament_tree_matches_argmin():
-    M = 64
-    ev_t = np.full(M, np.inf)
-    ev_t[:50] = rng.uniform(0, 1, 50)
-    tree = np.zeros(2 * M, dtype=np.int64)
-    tree_t = np.zeros(2 * M)
-    E.tree_build(ev_t, tree, tree_t, M)
-    for _ in range(5000):
-        s = int(rng.integers(0, 50))
-        ev_t[s] = rng.uniform(0, 1) if rng.uniform() < 0.9 else np.inf
-        E.tree_update(s, ev_t, tree, tree_t, M)
-        assert ev_t[tree[1]] == ev_t.min()
+    """The 8-ary tree's root is always the earliest slot, ties going to the lowest slot (as the
+    binary tree it replaced: the event order, and so every trajectory, is unchanged). Integer
+    times make ties common; inf marks empty slots."""
+    for M in (8, 64, 512, 4096):
+        n = max(2, M - 5)                       # the padding slots stay inf
+        ev_t = np.full(M, np.inf)
+        ev_t[:n] = rng.integers(0, 20, n).astype(float)
+        tree = np.zeros(E.tree_size(M), dtype=np.int32)
+        tree_t = np.zeros(E.tree_size(M))
+        E.tree_build(ev_t, tree, tree_t, M)
+        assert tree[1] == int(np.argmin(ev_t))
+        for _ in range(3000):
+            s = int(rng.integers(0, n))
+            ev_t[s] = float(rng.integers(0, 20)) if rng.uniform() < 0.9 else np.inf
+            E.tree_update(s, ev_t, tree, tree_t, M)
+            assert tree[1] == int(np.argmin(ev_t)) and tree_t[1] == ev_t.min()
+
+
+def test_argmin8_is_first_minimum():
+    for _ in range(2000):
+        a = rng.integers(0, 4, 16).astype(float)
+        g = int(rng.integers(0, 9))
+        c, m = E.argmin8(a, g)
+        assert c == int(np.argmin(a[g:g + 8])) and m == a[g:g + 8].min()
+
+
+def _check_cells(st):
+    """Every particle is in the list of its cell, and only there; a cell's bit is set exactly
+    when its list is non-empty; the records are 64-byte aligned views of one buffer."""
+    members = {}
+    for c in np.flatnonzero(st.cell_head >= 0):
+        j, prev = int(st.cell_head[c]), -1
+        while j >= 0:
+            assert st.cell_of[j] == c and st.cell_prev[j] == prev
+            members[j] = c
+            prev, j = j, int(st.cell_next[j])
+    assert sorted(members) == list(range(st.N))
+    bits = np.unpackbits(st.cell_occ.view(np.uint8), bitorder="little")[:st.cell_head.size]
+    assert np.array_equal(bits.astype(bool), st.cell_head >= 0)
+    assert st.pos.ctypes.data % 64 == 0 and st.pos.base is st.vel.base is st.ncoll.base
+
+
+def test_cell_lists_and_occupancy_stay_consistent():
+    for ph, ctrl in (
+            (Physics(N=2000, r_p=0.5, L=30.0, e_p=0.95, drive="static", a=0.0, g=0.0, boundary="periodic"),
+             RunControl(dt_sample=0.05, seed=3, T0=1.0)),
+            (Physics(N=300, L=0.03), RunControl(dt_sample=1e-3, seed=3))):
+        st = R.make_state(ph, ctrl, Diagnostics(profiles=False, budget=False))
+        _check_cells(st)
+        R.advance_samples(st, 20)
+        assert st.C[E.C_CELL] > 1000
+        _check_cells(st)
 
 
 def test_undamped_driven_gas_is_reported_as_no_steady_state():

@@ -6,10 +6,15 @@ State (N particles, each with its own clock)
     pos[i, :], vel[i, :]   position and velocity of particle i, valid at its clock tp[i]
     tp[i]                  the particle's clock: the time its pos/vel refer to
     tlast[i]               time of its last collision (for the TC collapse guard)
-    ncoll[i]               number of collisions it took part in (validates predicted pair events)
+    ncoll[i]               number of collisions it took part in (validates predicted pair events;
+                           int32, compared only for equality, so wrap-around is harmless)
     cell_of[i], cell_head[c], cell_next[i], cell_prev[i]
                            cell list: doubly linked list of the particles in each cell
+    cell_occ[c // 64]      bit c % 64 set while cell c is occupied (most cells are empty: the
+                           scan tests these bits, which stay in cache, before touching a head)
     plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i]
+The per-particle fields are views into one 128-byte record per slot (run.RECORD): what a pair
+test reads of a neighbour (pos, vel, tp, cell_next) shares one cache line.
 
 Event calendar (one event per slot; slots 0..N-1 are the particles, slot N is the sampler)
     coll_t[i], ev_type[i], ev_partner[i], ev_pcount[i]
@@ -19,8 +24,12 @@ Event calendar (one event per slot; slots 0..N-1 are the particles, slot N is th
                            i's next cell crossing (kept apart, so a crossing rescans only the
                            9 cells that became adjacent, not all 27)
     ev_t[s]                the slot's next event time, min(coll_t, cross_t) for a particle
-    tree[1..2M-1]          a tournament tree over the M >= N+1 slots: tree[1] is the next event;
-    tree_t[k]              the time of node k's winner (leaf M+s: ev_t[s])
+    tree, tree_t           a tournament tree of fan-out 8 over the M = 8^D >= N+1 slots: node
+                           tree[k] is the winner (earliest slot, ties to the lower one) of its 8
+                           children and tree_t[k] that winner's time; tree[1] is the next event.
+                           The 8 children of a node are adjacent (one cache line of times), the
+                           bottom nodes' children are ev_t itself, and the whole tree is M/7
+                           nodes, so an update touches D lines that stay in cache.
 
 Free flight is a parabola under gravity g along -z; the relative motion of a pair is linear,
 so pair collision times are roots of a quadratic; side-wall and cell-face times are linear
@@ -43,7 +52,10 @@ Luding 1998), and a minimum separation speed v_stick after a plate collision.
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import njit
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 # ---- event kinds --------------------------------------------------------------------------
 EV_NONE = 0
@@ -137,6 +149,23 @@ NPR = 8
 INF = np.inf
 H_TOL = 1e-15        # [m] a sine-plate gap below this, while approaching, is a contact
 MAX_PLATE_ITER = 100000
+
+
+@intrinsic
+def prefetch(typingctx, ary, idx):
+    """Ask the CPU to start fetching the cache line of ary[idx] (a hint: no effect on results)."""
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        k = context.cast(builder, args[1], sig.args[1], types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], a, [k], wraparound=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+                                            "llvm.prefetch.p0")
+        # read, high temporal locality, data cache
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+    return types.void(ary, idx), codegen
 
 
 # =============================================================================================
@@ -443,9 +472,37 @@ def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz
 
 
 @njit(cache=True, inline="always")
+def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
+    """The neighbouring cell coordinates c + d0 .. c + d1 along one axis of n cells, wrapped if
+    periodic (else those outside dropped): scr_k[base + m] = coordinate * stride, scr_f[base + m]
+    the image shift of that cell. Returns how many."""
+    m = 0
+    for d in range(d0, d1 + 1):
+        k = c + d
+        sh = 0.0
+        if periodic:
+            if k < 0:
+                k += n
+                sh = L
+            elif k >= n:
+                k -= n
+                sh = -L
+        elif k < 0 or k >= n:
+            continue
+        scr_k[base + m] = k * stride
+        scr_f[base + m] = sh
+        m += 1
+    return m
+
+
+@njit(cache=True, inline="always")
 def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-            ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+            ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C,
+            scr_c, scr_s, scr_k, scr_f):
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
+
+    scr_*: work arrays (27 occupied cells, then their first particles; 27 image-shift codes; 9
+    wrapped cell offsets and 9 image shifts, 3 per axis), allocated once by the caller.
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
     face >= 0: i just entered a new cell through that face; its course is unchanged, so its
@@ -467,9 +524,10 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     vy = vel[i, 1]
     vz = vel[i, 2] - g * di
     c = cell_of[i]
-    cx = c % ncx
-    cy = (c // ncx) % ncx
     cz = c // (ncx * ncx)
+    cy = c - cz * (ncx * ncx)
+    cx = cy % ncx
+    cy = cy // ncx
     cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
                                               P[P_ZBASE], g, ncx, ncz, periodic)
     dx0, dx1, dy0, dy1, dz0, dz1 = -1, 1, -1, 1, -1, 1
@@ -527,75 +585,60 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
 
     # -- pairs in the neighbouring cells --
     sig2 = 4.0 * r * r
-    for dzc in range(dz0, dz1 + 1):
-        kz = cz + dzc
-        shz = 0.0
-        if periodic:
-            if kz < 0:
-                kz += ncz
-                shz = L
-            elif kz >= ncz:
-                kz -= ncz
-                shz = -L
-        elif kz < 0 or kz >= ncz:
-            continue
-        for dyc in range(dy0, dy1 + 1):
-            ky = cy + dyc
-            shy = 0.0
-            if periodic:
-                if ky < 0:
-                    ky += ncx
-                    shy = L
-                elif ky >= ncx:
-                    ky -= ncx
-                    shy = -L
-            elif ky < 0 or ky >= ncx:
-                continue
-            for dxc in range(dx0, dx1 + 1):
-                kx = cx + dxc
-                shx = 0.0
-                if periodic:
-                    if kx < 0:
-                        kx += ncx
-                        shx = L
-                    elif kx >= ncx:
-                        kx -= ncx
-                        shx = -L
-                elif kx < 0 or kx >= ncx:
-                    continue
-                j = cell_head[(kz * ncx + ky) * ncx + kx]
-                while j >= 0:
-                    if j != i:
-                        # pair_time(i, j, ...) inlined, with i's state at t computed once
-                        dj = t - tp[j]
-                        ux = vx - vel[j, 0]
-                        uy = vy - vel[j, 1]
-                        uz = vz - (vel[j, 2] - g * dj)
-                        rx = x - (pos[j, 0] + vel[j, 0] * dj) + shx
-                        ry = y - (pos[j, 1] + vel[j, 1] * dj) + shy
-                        rz = z - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz
-                        bb = rx * ux + ry * uy + rz * uz
-                        if bb < 0.0:
-                            tt = INF
-                            cc = rx * rx + ry * ry + rz * rz - sig2
-                            if cc <= 0.0:
-                                tt = t
-                            else:
-                                u2 = ux * ux + uy * uy + uz * uz
-                                disc = bb * bb - u2 * cc
-                                if disc >= 0.0:
-                                    tt = t + cc / (-bb + math.sqrt(disc))
-                            if tt < INF:
-                                if tt < best:
-                                    best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
-                                if tt < coll_t[j]:     # j meets i before its own collision
-                                    coll_t[j] = tt
-                                    ev_type[j] = EV_PAIR
-                                    ev_partner[j] = i
-                                    ev_pcount[j] = ncoll[i]
-                                    ev_t[j] = min(tt, cross_t[j])
-                                    tree_update(j, ev_t, tree, tree_t, M)
-                    j = cell_next[j]
+    # 1) the occupied cells among the 27 (or 9); the wrap of each coordinate is done once, and
+    #    each cell keeps the code of its periodic image shift
+    nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
+    nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
+    nzc = axis_cells(cz, dz0, dz1, ncz, ncx * ncx, L, periodic, scr_k, scr_f, 6)
+    nc = 0
+    for a in range(nzc):
+        for b in range(nyc):
+            for q in range(nxc):
+                cc0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[q]
+                scr_c[nc] = cc0
+                scr_s[nc] = (a * 4 + b) * 4 + q
+                nc += cell_occupied(cc0, cell_occ)
+    # 2) their first particles, fetched together so that the misses overlap instead of queueing
+    #    (tp shares its cache line with pos, vel and cell_next, coll_t the other: run.RECORD)
+    for q in range(nc):
+        j = cell_head[scr_c[q]]
+        scr_c[q] = j
+        prefetch(tp, j)
+        prefetch(coll_t, j)
+    # 3) the pair tests
+    for q in range(nc):
+        j = scr_c[q]
+        code = scr_s[q]
+        shx = scr_f[code & 3]
+        shy = scr_f[3 + ((code >> 2) & 3)]
+        shz = scr_f[6 + (code >> 4)]
+        while j >= 0:
+            if j != i:
+                dj = t - tp[j]
+                ux = vx - vel[j, 0]
+                uy = vy - vel[j, 1]
+                uz = vz - (vel[j, 2] - g * dj)
+                rx = x - (pos[j, 0] + vel[j, 0] * dj) + shx
+                ry = y - (pos[j, 1] + vel[j, 1] * dj) + shy
+                rz = z - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz
+                # a contact ahead if approaching (bb < 0) and the paths come within sig (disc >= 0);
+                # one branch on both (& of the two tests), the root only for the hits
+                bb = rx * ux + ry * uy + rz * uz
+                cc = rx * rx + ry * ry + rz * rz - sig2
+                u2 = ux * ux + uy * uy + uz * uz
+                disc = bb * bb - u2 * cc
+                if (bb < 0.0) & (disc >= 0.0):
+                    tt = t if cc <= 0.0 else t + cc / (-bb + math.sqrt(disc))
+                    if tt < best:
+                        best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
+                    if tt < coll_t[j]:         # j meets i before its own collision
+                        coll_t[j] = tt
+                        ev_type[j] = EV_PAIR
+                        ev_partner[j] = i
+                        ev_pcount[j] = ncoll[i]
+                        ev_t[j] = min(tt, cross_t[j])
+                        tree_update(j, ev_t, tree, tree_t, M)
+            j = cell_next[j]
 
     coll_t[i] = best
     ev_type[i] = btype
@@ -608,43 +651,78 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
 # =============================================================================================
 # event calendar: tournament tree
 # =============================================================================================
+def tree_size(M):
+    """Length of the tree arrays for M = 8^D slots: the root at index 1, then the levels of
+    8, 64, ..., M/8 nodes, each starting at a multiple of 8 (the slots themselves are ev_t)."""
+    return 8 + (M - 8) // 7
+
+
+@njit(cache=True, inline="always")
+def match(ta, ia, tb, ib):
+    """The earlier of two (time, index) entries, ties to the first; written as selects, not
+    branches (the times arrive in random order, so a branch would mispredict half the time)."""
+    b = tb < ta
+    return (tb if b else ta), (ib if b else ia)
+
+
+@njit(cache=True, inline="always")
+def argmin8(a, g):
+    """(c, a[g + c]) for the earliest of a[g], ..., a[g + 7], ties to the lowest c: a knockout
+    of depth 3."""
+    m01, i01 = match(a[g], 0, a[g + 1], 1)
+    m23, i23 = match(a[g + 2], 2, a[g + 3], 3)
+    m45, i45 = match(a[g + 4], 4, a[g + 5], 5)
+    m67, i67 = match(a[g + 6], 6, a[g + 7], 7)
+    m03, i03 = match(m01, i01, m23, i23)
+    m47, i47 = match(m45, i45, m67, i67)
+    m, c = match(m03, i03, m47, i47)
+    return c, m
+
+
 @njit(cache=True, inline="always")
 def tree_update(s, ev_t, tree, tree_t, M):
-    """Slot s's time changed: replay the matches on its path to the root. Every node keeps its
-    winner and the winner's time, so a match reads just the two children (side by side in
-    memory). Once a node comes out unchanged, nothing above it can change, so stop there."""
-    k = M + s
-    tree_t[k] = ev_t[s]
-    k >>= 1
-    while k >= 1:
-        a = 2 * k
-        if tree_t[a + 1] < tree_t[a]:               # ties go to the left (lower slot)
-            a += 1
-        if tree[k] == tree[a] and tree_t[k] == tree_t[a]:
+    """Slot s's time changed: replay the matches on its path to the root. A node holds the
+    winner of its 8 children (the slot with the earliest time, ties to the lower slot) and that
+    time; the children of a node lie side by side, so a match reads one cache line. Once a node
+    comes out unchanged, nothing above it can change, so stop there."""
+    g = s & -8                                      # the 8 slots below s's bottom node
+    c, bt = argmin8(ev_t, g)
+    w = g + c
+    size = M >> 3                                   # nodes on the current level
+    k = s >> 3                                      # the node's index on its level
+    off = 1 if size == 1 else 8 + (size - 8) // 7   # where the level starts
+    while True:
+        idx = off + k
+        if tree[idx] == w and tree_t[idx] == bt:
             return
-        tree[k] = tree[a]
-        tree_t[k] = tree_t[a]
-        k >>= 1
+        tree[idx] = w
+        tree_t[idx] = bt
+        if size == 1:
+            return
+        g = off + (k & -8)                          # k and its 7 siblings
+        size >>= 3
+        k >>= 3
+        off = 1 if size == 1 else 8 + (size - 8) // 7
+        c, bt = argmin8(tree_t, g)
+        w = tree[g + c]
 
 
 @njit(cache=True)
 def tree_build(ev_t, tree, tree_t, M):
-    for s in range(M):
-        tree[M + s] = s
-        tree_t[M + s] = ev_t[s]
-    for k in range(M - 1, 0, -1):
-        a = 2 * k
-        if tree_t[a + 1] < tree_t[a]:
-            a += 1
-        tree[k] = tree[a]
-        tree_t[k] = tree_t[a]
+    """All nodes from the slot times (every node starts empty, then each bottom group is
+    replayed; an update keeps every node it touches consistent with its children)."""
+    for k in range(tree.shape[0]):
+        tree[k] = -1
+        tree_t[k] = INF
+    for g in range(0, M, 8):
+        tree_update(g, ev_t, tree, tree_t, M)
 
 
 # =============================================================================================
 # cell lists
 # =============================================================================================
 @njit(cache=True, inline="always")
-def cell_remove(i, cell_of, cell_head, cell_next, cell_prev):
+def cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     c = cell_of[i]
     p = cell_prev[i]
     n = cell_next[i]
@@ -652,20 +730,31 @@ def cell_remove(i, cell_of, cell_head, cell_next, cell_prev):
         cell_next[p] = n
     else:
         cell_head[c] = n
+        if n < 0:
+            cell_occ[c >> 6] &= ~(np.uint64(1) << np.uint64(c & 63))    # the cell is now empty
     if n >= 0:
         cell_prev[n] = p
     cell_of[i] = -1
 
 
 @njit(cache=True, inline="always")
-def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev):
+def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     h = cell_head[c]
     cell_next[i] = h
     cell_prev[i] = -1
     if h >= 0:
         cell_prev[h] = i
+    else:
+        cell_occ[c >> 6] |= np.uint64(1) << np.uint64(c & 63)           # the cell is now occupied
     cell_head[c] = i
     cell_of[i] = c
+
+
+@njit(cache=True, inline="always")
+def cell_occupied(c, cell_occ):
+    """1 if cell c holds a particle, else 0 (one bit per cell: 64 cells per word, so the whole
+    map stays in cache while the heads, 32 times larger, would not)."""
+    return np.int64((cell_occ[c >> 6] >> np.uint64(c & 63)) & np.uint64(1))
 
 
 @njit(cache=True)
@@ -746,8 +835,8 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
 # =============================================================================================
 @njit(cache=True)
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
-               ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, plate_t,
-               plate_n, P, I, C, S, acc, prof, hist, max_events):
+               ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, cell_occ,
+               plate_t, plate_n, P, I, C, S, acc, prof, hist, max_events):
     """Process events until n_samples more samples have been taken, or max_events events have
     been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
     N = I[I_N]
@@ -761,11 +850,15 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
     budget = I[I_BUDGET] == 1
+    scr_c = np.empty(27, dtype=np.int64)                # predict's work arrays
+    scr_s = np.empty(27, dtype=np.int64)
+    scr_k = np.empty(9, dtype=np.int64)
+    scr_f = np.empty(9)
     k = 0
     n_ev = 0
     while k < n_samples and n_ev < max_events:
         s = tree[1]
-        t = ev_t[s]
+        t = tree_t[1]                                  # = ev_t[s], without waiting for s
         C[C_EVENTS] += 1
         n_ev += 1
         if s == N:                                     # ---- sample
@@ -805,9 +898,10 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
         elif typ == EV_CELL:                           # ---- cell crossing
             face = cross_face[i]
             c = cell_of[i]
-            cx = c % ncx
-            cy = (c // ncx) % ncx
             cz = c // (ncx * ncx)
+            cy = c - cz * (ncx * ncx)
+            cx = cy % ncx
+            cy = cy // ncx
             if face == 0:
                 cx -= 1
             elif face == 1:
@@ -840,8 +934,8 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                 elif cz >= ncz:
                     cz -= ncz
                     pos[i, 2] -= L
-            cell_remove(i, cell_of, cell_head, cell_next, cell_prev)
-            cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev)
+            cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ)
+            cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev, cell_occ)
             C[C_CELL] += 1
         elif typ == EV_WALL:                           # ---- side wall
             # Only the normal component changes. The particle is NOT advanced: its vertical
@@ -891,22 +985,27 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
         # is inlined here (a call would pass and reference-count its 20 arrays every event)
         for q in range(2 if j >= 0 else 1):
             predict(i if q == 0 else j, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face,
-                    ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n,
-                    P, I, C)
+                    ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t,
+                    plate_n, P, I, C, scr_c, scr_s, scr_k, scr_f)
     return k
 
 
 @njit(cache=True)
 def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C):
+                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C):
     for i in range(I[I_N]):
         ev_t[i] = INF
         coll_t[i] = INF
         cross_t[i] = INF
     tree_build(ev_t, tree, tree_t, I[I_M])
+    scr_c = np.empty(27, dtype=np.int64)                # predict's work arrays
+    scr_s = np.empty(27, dtype=np.int64)
+    scr_k = np.empty(9, dtype=np.int64)
+    scr_f = np.empty(9)
     for i in range(I[I_N]):
         predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, plate_t, plate_n, P, I, C)
+                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k,
+                scr_f)
 
 
 @njit(cache=True)

@@ -48,6 +48,7 @@ class State:
     cell_head: np.ndarray
     cell_next: np.ndarray
     cell_prev: np.ndarray
+    cell_occ: np.ndarray
     plate_t: np.ndarray
     plate_n: np.ndarray
     P: np.ndarray
@@ -59,7 +60,7 @@ class State:
     def arrays(self):
         return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.coll_t,
                 self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
-                self.cell_next, self.cell_prev, self.plate_t, self.plate_n, self.P, self.I, self.C)
+                self.cell_next, self.cell_prev, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C)
 
     @property
     def N(self):
@@ -121,6 +122,25 @@ def initial_positions(ph: Physics, rng) -> np.ndarray:
     return pos
 
 
+# One 128-byte record per calendar slot, 64-byte aligned: what a pair test reads of a neighbour
+# (position, velocity, clock and cell-list link) fills the first cache line, the event
+# bookkeeping the second. The engine gets each field as its own (strided) array view, so its
+# code is that of separate arrays while a particle costs two cache lines instead of fifteen.
+RECORD = np.dtype([("pos", "f8", 3), ("vel", "f8", 3), ("tp", "f8"), ("cell_next", "i4"),
+                   ("ncoll", "i4"),
+                   ("coll_t", "f8"), ("cross_t", "f8"), ("tlast", "f8"), ("plate_t", "f8"),
+                   ("ev_pcount", "i4"), ("ev_partner", "i4"), ("cell_of", "i4"), ("cell_prev", "i4"),
+                   ("ev_type", "i4"), ("cross_face", "i4"), ("plate_n", "i4"), ("_pad", "i4")])
+assert RECORD.itemsize == 128 and RECORD.fields["ncoll"][1] + 4 == 64
+
+
+def particle_records(n: int) -> np.ndarray:
+    """n zeroed RECORDs starting on a 64-byte boundary (so each record is exactly two lines)."""
+    buf = np.zeros(n * RECORD.itemsize + 64, dtype=np.uint8)
+    off = (-buf.ctypes.data) % 64
+    return buf[off:off + n * RECORD.itemsize].view(RECORD)
+
+
 def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | None = None,
                pos=None, vel=None) -> State:
     """Build the arrays, cells and event calendar for a fresh run at time 0."""
@@ -152,9 +172,9 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
         H = max(float(pos[:, 2].max()) + 2 * d, 30.0 * T0 / ph.g, diag.z_max, 20 * d) - zbase
         ncz = int(math.ceil(H / wz)) + 1
         ncz = max(2, min(ncz, MAX_CELLS // (ncx * ncx)))
-    M = 1
+    M = 8                           # calendar slots: the N particles and the sampler, padded to 8^D
     while M < N + 1:
-        M *= 2
+        M *= 8
 
     P = np.zeros(E.NP)
     P[E.P_L], P[E.P_R], P[E.P_G] = L, r, ph.g
@@ -173,25 +193,37 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     I[E.I_KS] = 1
 
     ix = np.int32                   # indices (particles, slots, cells, kinds): half the cache footprint
-    st = State(pos=pos, vel=vel, tp=np.zeros(N), tlast=np.full(N, -np.inf),
-               ncoll=np.zeros(N, dtype=np.int64), ev_t=np.full(M, np.inf),
-               coll_t=np.full(M, np.inf), cross_t=np.full(M, np.inf),
-               cross_face=np.full(M, -1, dtype=ix),
-               ev_type=np.zeros(M, dtype=ix), ev_partner=np.full(M, -1, dtype=ix),
-               ev_pcount=np.zeros(M, dtype=np.int64), tree=np.zeros(2 * M, dtype=ix),
-               tree_t=np.full(2 * M, np.inf),
-               cell_of=np.full(N, -1, dtype=ix),
-               cell_head=np.full(ncx * ncx * ncz, -1, dtype=ix),
-               cell_next=np.full(N, -1, dtype=ix), cell_prev=np.full(N, -1, dtype=ix),
-               plate_t=np.full(N, -np.inf), plate_n=np.full(N, -1, dtype=np.int64),
+    rec = particle_records(M)
+    rec["pos"][:N] = pos
+    rec["vel"][:N] = vel
+    rec["tlast"] = -np.inf
+    rec["coll_t"] = np.inf
+    rec["cross_t"] = np.inf
+    rec["cross_face"] = -1
+    rec["ev_partner"] = -1
+    rec["cell_of"] = -1
+    rec["cell_next"] = -1
+    rec["cell_prev"] = -1
+    rec["plate_t"] = -np.inf
+    rec["plate_n"] = -1
+    ncell = ncx * ncx * ncz
+    st = State(pos=rec["pos"][:N], vel=rec["vel"][:N], tp=rec["tp"][:N], tlast=rec["tlast"][:N],
+               ncoll=rec["ncoll"][:N], ev_t=np.full(M, np.inf),
+               coll_t=rec["coll_t"], cross_t=rec["cross_t"], cross_face=rec["cross_face"],
+               ev_type=rec["ev_type"], ev_partner=rec["ev_partner"], ev_pcount=rec["ev_pcount"],
+               tree=np.full(E.tree_size(M), -1, dtype=ix), tree_t=np.full(E.tree_size(M), np.inf),
+               cell_of=rec["cell_of"][:N], cell_head=np.full(ncell, -1, dtype=ix),
+               cell_next=rec["cell_next"][:N], cell_prev=rec["cell_prev"][:N],
+               cell_occ=np.zeros(ncell // 64 + 1, dtype=np.uint64),
+               plate_t=rec["plate_t"][:N], plate_n=rec["plate_n"][:N],
                P=P, I=I, C=np.zeros(E.NC, dtype=np.int64))
     for i in range(N):
         c = E.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
-        E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev)
+        E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev, st.cell_occ)
     st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
     E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t,
                   st.cross_face, st.ev_type, st.ev_partner,
-                  st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
+                  st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.cell_occ, st.plate_t,
                   st.plate_n, st.P, st.I, st.C)
     return st
 

@@ -313,7 +313,7 @@ def _hcs_run(ph, t_c, n_coll_per_particle, seed, T0=1.0, n_cycles=20):
 
 def _predict_args(st):
     return (st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t, st.cross_face, st.ev_type,
-            st.ev_partner, st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.plate_t,
+            st.ev_partner, st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.cell_occ, st.plate_t,
             st.plate_n, st.P, st.I, st.C)
 
 

@@ -657,7 +657,7 @@ def tree_size(M):
     return 8 + (M - 8) // 7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def match(ta, ia, tb, ib):
     """The earlier of two (time, index) entries, ties to the first; written as selects, not
     branches (the times arrive in random order, so a branch would mispredict half the time)."""
@@ -665,7 +665,7 @@ def match(ta, ia, tb, ib):
     return (tb if b else ta), (ib if b else ia)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def argmin8(a, g):
     """(c, a[g + c]) for the earliest of a[g], ..., a[g + 7], ties to the lowest c: a knockout
     of depth 3."""

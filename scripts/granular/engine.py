@@ -433,6 +433,14 @@ def cell_index(cx, cy, cz, I):
     return (cz * I[I_NCX] + cy) * I[I_NCX] + cx
 
 
+@njit(cache=True)
+def cell_coords(c, ncx):
+    """(cx, cy, cz) of cell c: the inverse of cell_index (two integer divisions)."""
+    cz = c // (ncx * ncx)
+    cy = c - cz * (ncx * ncx)
+    return cy % ncx, cy // ncx, cz
+
+
 @njit(cache=True, inline="always")
 def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
     """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
@@ -495,14 +503,20 @@ def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
     return m
 
 
+@njit(cache=True)
+def predict_scratch():
+    """predict's work arrays (see its docstring), allocated once per caller."""
+    return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(9, dtype=np.int64), np.empty(9)
+
+
 @njit(cache=True, inline="always")
 def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
             ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C,
             scr_c, scr_s, scr_k, scr_f):
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
 
-    scr_*: work arrays (27 occupied cells, then their first particles; 27 image-shift codes; 9
-    wrapped cell offsets and 9 image shifts, 3 per axis), allocated once by the caller.
+    scr_*: work arrays from predict_scratch (27 occupied cells, then their first particles; 27
+    image-shift codes; 9 wrapped cell offsets and 9 image shifts, 3 per axis).
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
     face >= 0: i just entered a new cell through that face; its course is unchanged, so its
@@ -523,11 +537,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     vx = vel[i, 0]
     vy = vel[i, 1]
     vz = vel[i, 2] - g * di
-    c = cell_of[i]
-    cz = c // (ncx * ncx)
-    cy = c - cz * (ncx * ncx)
-    cx = cy % ncx
-    cy = cy // ncx
+    cx, cy, cz = cell_coords(cell_of[i], ncx)
     cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
                                               P[P_ZBASE], g, ncx, ncz, periodic)
     dx0, dx1, dy0, dy1, dz0, dz1 = -1, 1, -1, 1, -1, 1
@@ -651,10 +661,17 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
 # =============================================================================================
 # event calendar: tournament tree
 # =============================================================================================
+@njit(cache=True)
+def level_start(size):
+    """Index of the first node of the tree level with `size` nodes: the root (size 1) at 1, then
+    the levels of 8, 64, ... nodes one after the other from index 8, each at a multiple of 8."""
+    return 1 if size == 1 else 8 + (size - 8) // 7
+
+
 def tree_size(M):
-    """Length of the tree arrays for M = 8^D slots: the root at index 1, then the levels of
-    8, 64, ..., M/8 nodes, each starting at a multiple of 8 (the slots themselves are ev_t)."""
-    return 8 + (M - 8) // 7
+    """Length of the tree arrays for M = 8^D slots: where a level of M nodes would start, i.e.
+    just past the bottom level of M/8 nodes (the slots themselves are ev_t)."""
+    return level_start(M)
 
 
 @njit(cache=True)
@@ -690,7 +707,7 @@ def tree_update(s, ev_t, tree, tree_t, M):
     w = g + c
     size = M >> 3                                   # nodes on the current level
     k = s >> 3                                      # the node's index on its level
-    off = 1 if size == 1 else 8 + (size - 8) // 7   # where the level starts
+    off = level_start(size)
     while True:
         idx = off + k
         if tree[idx] == w and tree_t[idx] == bt:
@@ -702,7 +719,7 @@ def tree_update(s, ev_t, tree, tree_t, M):
         g = off + (k & -8)                          # k and its 7 siblings
         size >>= 3
         k >>= 3
-        off = 1 if size == 1 else 8 + (size - 8) // 7
+        off = level_start(size)
         c, bt = argmin8(tree_t, g)
         w = tree[g + c]
 
@@ -850,10 +867,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
     budget = I[I_BUDGET] == 1
-    scr_c = np.empty(27, dtype=np.int64)                # predict's work arrays
-    scr_s = np.empty(27, dtype=np.int64)
-    scr_k = np.empty(9, dtype=np.int64)
-    scr_f = np.empty(9)
+    scr_c, scr_s, scr_k, scr_f = predict_scratch()
     k = 0
     n_ev = 0
     while k < n_samples and n_ev < max_events:
@@ -897,11 +911,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             C[C_PP] += 1
         elif typ == EV_CELL:                           # ---- cell crossing
             face = cross_face[i]
-            c = cell_of[i]
-            cz = c // (ncx * ncx)
-            cy = c - cz * (ncx * ncx)
-            cx = cy % ncx
-            cy = cy // ncx
+            cx, cy, cz = cell_coords(cell_of[i], ncx)
             if face == 0:
                 cx -= 1
             elif face == 1:
@@ -998,10 +1008,7 @@ def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_ty
         coll_t[i] = INF
         cross_t[i] = INF
     tree_build(ev_t, tree, tree_t, I[I_M])
-    scr_c = np.empty(27, dtype=np.int64)                # predict's work arrays
-    scr_s = np.empty(27, dtype=np.int64)
-    scr_k = np.empty(9, dtype=np.int64)
-    scr_f = np.empty(9)
+    scr_c, scr_s, scr_k, scr_f = predict_scratch()
     for i in range(I[I_N]):
         predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
                 ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k,

@@ -62,6 +62,12 @@ class State:
                 self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
                 self.cell_next, self.cell_prev, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C)
 
+    def predict_args(self):
+        """The arguments of engine.predict_all after its time."""
+        return (self.pos, self.vel, self.tp, self.ncoll, self.ev_t, self.coll_t, self.cross_t, self.cross_face,
+                self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
+                self.cell_next, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C)
+
     @property
     def N(self):
         return int(self.I[E.I_N])
@@ -221,10 +227,7 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
         c = E.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
         E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev, st.cell_occ)
     st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
-    E.predict_all(0.0, st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t,
-                  st.cross_face, st.ev_type, st.ev_partner,
-                  st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.cell_occ, st.plate_t,
-                  st.plate_n, st.P, st.I, st.C)
+    E.predict_all(0.0, *st.predict_args())
     return st
 
 

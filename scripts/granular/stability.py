@@ -238,7 +238,7 @@ def _hcs_run(ph, t_c, n_coll_per_particle, seed, T0=1.0, n_cycles=20):
         E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
         st.vel -= st.vel.mean(axis=0)
         st.vel *= math.sqrt(3 * N * T_target / (st.vel ** 2).sum())
-        E.predict_all(st.now, *_predict_args(st))
+        E.predict_all(st.now, *st.predict_args())
 
     def elastic(n_coll_pp):
         nonlocal cpu
@@ -309,12 +309,6 @@ def _hcs_run(ph, t_c, n_coll_per_particle, seed, T0=1.0, n_cycles=20):
             "onset_ratio": onset, "onset_err": onset_err, "guard_tc_phase2": int(st.C[E.C_GUARD_TC]) - g0,
             "n_pp_phase2": int(st.C[E.C_PP]) - pp0, "loss": loss, "loss_err": loss_err, "momentum_rel": mom,
             "cpu_s": cpu, "worst": wc, "counts": cnt}
-
-
-def _predict_args(st):
-    return (st.pos, st.vel, st.tp, st.ncoll, st.ev_t, st.coll_t, st.cross_t, st.cross_face, st.ev_type,
-            st.ev_partner, st.ev_pcount, st.tree, st.tree_t, st.cell_of, st.cell_head, st.cell_next, st.cell_occ, st.plate_t,
-            st.plate_n, st.P, st.I, st.C)
 
 
 def case_collapse_hcs(level, e_p):
@@ -686,7 +680,7 @@ def case_single_sine_qin(level):
         shift = -rng.uniform(0.0, per)
         E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
         st.plate_n[:] = -1                       # not a whole period: the cached plate time is stale
-        E.predict_all(-shift, *_predict_args(st))
+        E.predict_all(-shift, *st.predict_args())
         S, _, _, _ = R.advance_samples(st, 1)
         gains[k] = S[0, E.S_EIN]
         nhits[k] = st.C[E.C_PLATE]

@@ -452,6 +452,19 @@ def test_argmin8_is_first_minimum():
         assert c == int(np.argmin(a[g:g + 8])) and m == a[g:g + 8].min()
 
 
+def test_kernels_compiled_without_reference_counting():
+    """Numba's reference counting (atomic incref/decref of array arguments) once took 57 % of the
+    event loop's CPU time (engine.kernel): every jitted engine function is a kernel, compiled
+    without it and not inlined by Numba, except the three that allocate."""
+    from numba.core.registry import CPUDispatcher
+    allocating = {"predict_scratch", "run_events", "predict_all"}
+    jitted = {name: f for name, f in vars(E).items() if isinstance(f, CPUDispatcher)}
+    assert allocating < set(jitted) and len(jitted) > 20
+    for name, f in jitted.items():
+        assert f.targetoptions.get("_nrt", True) is (name in allocating), name
+        assert f.targetoptions.get("inline", "never") == "never", name
+
+
 def _check_cells(st):
     """Every particle is in the list of its cell, and only there; a cell's bit is set exactly
     when its list is non-empty; the records are 64-byte aligned views of one buffer."""

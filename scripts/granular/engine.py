@@ -146,6 +146,16 @@ PR_VY2D = 6
 PR_VZ2D = 7
 NPR = 8
 
+# Every kernel except the three that allocate (predict_scratch, run_events, predict_all) is
+# compiled without Numba's reference counting (NRT). With it, a function taking arrays increfs
+# and decrefs some of them (atomic instructions) on entry and exit wherever Numba's pruning pass
+# misses the pair, and once LLVM inlines the kernels into the event loop those sit in the hot
+# path: perf on the JIT code put 57 % of the CPU time of the N = 32000 periodic gas in
+# NRT_incref/NRT_decref. The kernels allocate nothing, so nothing is lost; the allocating three
+# refcount their arguments once per call of the whole loop. (Numba-level inline="always" is not
+# used either: an inlined body refcounts its array arguments in the caller's NRT context.)
+kernel = njit(cache=True, _nrt=False)
+
 INF = np.inf
 H_TOL = 1e-15        # [m] a sine-plate gap below this, while approaching, is a contact
 MAX_PLATE_ITER = 100000
@@ -171,7 +181,7 @@ def prefetch(typingctx, ary, idx):
 # =============================================================================================
 # plate kinematics
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def plate_z(t, P, I):
     d = I[I_DRIVE]
     if d == DRIVE_SINE:
@@ -187,7 +197,7 @@ def plate_z(t, P, I):
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def plate_v(t, P, I):
     d = I[I_DRIVE]
     if d == DRIVE_SINE:
@@ -205,7 +215,7 @@ def plate_v(t, P, I):
 # =============================================================================================
 # free flight
 # =============================================================================================
-@njit(cache=True, inline="always")
+@kernel
 def advance(i, t, pos, vel, tp, P):
     """Move particle i along its parabola to time t (updates its clock)."""
     dt = t - tp[i]
@@ -218,7 +228,7 @@ def advance(i, t, pos, vel, tp, P):
         tp[i] = t
 
 
-@njit(cache=True)
+@kernel
 def fall_time(h, v, g):
     """Larger root s >= 0 of h + v s - g s^2/2 = 0 (the downward crossing), inf if none."""
     if g == 0.0:
@@ -232,7 +242,7 @@ def fall_time(h, v, g):
     return max(s, 0.0)
 
 
-@njit(cache=True)
+@kernel
 def rise_time(h, v, g):
     """Smaller root s >= 0 of h = v s - g s^2/2 with h >= 0 the height still to climb (upward
     crossing), inf if the apex stays below."""
@@ -250,7 +260,7 @@ def rise_time(h, v, g):
 # =============================================================================================
 # collision rules (m = 1)
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def collide_pair(i, j, e, pos, vel, L, periodic):
     """Smooth spheres, normal restitution e: v_i' = v_i - (1+e)/2 [(v_i-v_j).n] n, v_j' = v_j +
     (1+e)/2 [(v_i-v_j).n] n, n the unit vector from j to i. Both must be at the contact time.
@@ -282,13 +292,13 @@ def collide_pair(i, j, e, pos, vel, L, periodic):
     return 0.25 * (1.0 - e * e) * vn * vn, qz, -nn * q
 
 
-@njit(cache=True)
+@kernel
 def collide_wall(v_normal, e):
     """Side wall: the normal component reverses and is scaled by e_w."""
     return -e * v_normal
 
 
-@njit(cache=True)
+@kernel
 def collide_plate(vz, vb, v_stick):
     """Elastic in the plate frame: v_z' = 2 V_b - v_z; the separation speed v_z' - V_b is raised
     to at least v_stick (sticking guard; the caller counts when it acts)."""
@@ -301,7 +311,7 @@ def collide_plate(vz, vb, v_stick):
 # =============================================================================================
 # event prediction
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def pair_time(i, j, t, shx, shy, shz, pos, vel, tp, P):
     """Collision time of i and j (with j's image shifted by sh), or inf. Both are evaluated at
     time t without moving them; relative motion is linear since gravity cancels."""
@@ -329,7 +339,7 @@ def pair_time(i, j, t, shx, shy, shz, pos, vel, tp, P):
     return t + c / (-b + math.sqrt(disc))    # smaller root, no cancellation
 
 
-@njit(cache=True)
+@kernel
 def plate_time_sine(z, vz, t, P):
     """Earliest t' >= t with z(t') = r_p + a sin(w t') while approaching, by safe steps."""
     g = P[P_G]
@@ -367,7 +377,7 @@ def plate_time_sine(z, vz, t, P):
     return t, it
 
 
-@njit(cache=True)
+@kernel
 def triangle_segment(t, per, speed):
     """End time and plate velocity of the triangle's linear piece containing t: rising on
     [k-1/4, k+1/4) periods, falling on [k+1/4, k+3/4)."""
@@ -378,7 +388,7 @@ def triangle_segment(t, per, speed):
     return (k + 0.75) * per, -speed
 
 
-@njit(cache=True)
+@kernel
 def plate_time_lin(z, vz, t, P, I):
     """Earliest contact with a plate that moves piecewise linearly (triangle, or static).
 
@@ -428,12 +438,12 @@ def plate_time_lin(z, vz, t, P, I):
     return INF
 
 
-@njit(cache=True)
+@kernel
 def cell_index(cx, cy, cz, I):
     return (cz * I[I_NCX] + cy) * I[I_NCX] + cx
 
 
-@njit(cache=True)
+@kernel
 def cell_coords(c, ncx):
     """(cx, cy, cz) of cell c: the inverse of cell_index (two integer divisions)."""
     cz = c // (ncx * ncx)
@@ -441,7 +451,7 @@ def cell_coords(c, ncx):
     return cy % ncx, cy // ncx, cz
 
 
-@njit(cache=True, inline="always")
+@kernel
 def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
     """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
     best = INF
@@ -479,7 +489,7 @@ def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz
     return best, face
 
 
-@njit(cache=True, inline="always")
+@kernel
 def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
     """The neighbouring cell coordinates c + d0 .. c + d1 along one axis of n cells, wrapped if
     periodic (else those outside dropped): scr_k[base + m] = coordinate * stride, scr_f[base + m]
@@ -509,7 +519,7 @@ def predict_scratch():
     return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(9, dtype=np.int64), np.empty(9)
 
 
-@njit(cache=True, inline="always")
+@kernel
 def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
             ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C,
             scr_c, scr_s, scr_k, scr_f):
@@ -661,7 +671,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
 # =============================================================================================
 # event calendar: tournament tree
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def level_start(size):
     """Index of the first node of the tree level with `size` nodes: the root (size 1) at 1, then
     the levels of 8, 64, ... nodes one after the other from index 8, each at a multiple of 8."""
@@ -674,7 +684,7 @@ def tree_size(M):
     return level_start(M)
 
 
-@njit(cache=True)
+@kernel
 def match(ta, ia, tb, ib):
     """The earlier of two (time, index) entries, ties to the first; written as selects, not
     branches (the times arrive in random order, so a branch would mispredict half the time)."""
@@ -682,7 +692,7 @@ def match(ta, ia, tb, ib):
     return (tb if b else ta), (ib if b else ia)
 
 
-@njit(cache=True)
+@kernel
 def argmin8(a, g):
     """(c, a[g + c]) for the earliest of a[g], ..., a[g + 7], ties to the lowest c: a knockout
     of depth 3."""
@@ -696,7 +706,7 @@ def argmin8(a, g):
     return c, m
 
 
-@njit(cache=True, inline="always")
+@kernel
 def tree_update(s, ev_t, tree, tree_t, M):
     """Slot s's time changed: replay the matches on its path to the root. A node holds the
     winner of its 8 children (the slot with the earliest time, ties to the lower slot) and that
@@ -724,7 +734,7 @@ def tree_update(s, ev_t, tree, tree_t, M):
         w = tree[g + c]
 
 
-@njit(cache=True)
+@kernel
 def tree_build(ev_t, tree, tree_t, M):
     """All nodes from the slot times (every node starts empty, then each bottom group is
     replayed; an update keeps every node it touches consistent with its children)."""
@@ -738,7 +748,7 @@ def tree_build(ev_t, tree, tree_t, M):
 # =============================================================================================
 # cell lists
 # =============================================================================================
-@njit(cache=True, inline="always")
+@kernel
 def cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     c = cell_of[i]
     p = cell_prev[i]
@@ -754,7 +764,7 @@ def cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     cell_of[i] = -1
 
 
-@njit(cache=True, inline="always")
+@kernel
 def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     h = cell_head[c]
     cell_next[i] = h
@@ -767,14 +777,14 @@ def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     cell_of[i] = c
 
 
-@njit(cache=True, inline="always")
+@kernel
 def cell_occupied(c, cell_occ):
     """1 if cell c holds a particle, else 0 (one bit per cell: 64 cells per word, so the whole
     map stays in cache while the heads, 32 times larger, would not)."""
     return np.int64((cell_occ[c >> 6] >> np.uint64(c & 63)) & np.uint64(1))
 
 
-@njit(cache=True)
+@kernel
 def cell_of_position(x, y, z, P, I):
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
@@ -787,7 +797,7 @@ def cell_of_position(x, y, z, P, I):
 # =============================================================================================
 # sampling (at regular times, never at events)
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
     N = I[I_N]
     g = P[P_G]
@@ -992,7 +1002,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             tree_update(i, ev_t, tree, tree_t, M)
             continue
         # ---- reschedule i (and j after a pair collision): the one call site of predict, which
-        # is inlined here (a call would pass and reference-count its 20 arrays every event)
+        # LLVM inlines here (so its 20 arrays are not passed on every event)
         for q in range(2 if j >= 0 else 1):
             predict(i if q == 0 else j, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face,
                     ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t,
@@ -1015,13 +1025,13 @@ def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_ty
                 scr_f)
 
 
-@njit(cache=True)
+@kernel
 def synchronise(t, pos, vel, tp, N, P):
     for i in range(N):
         advance(i, t, pos, vel, tp, P)
 
 
-@njit(cache=True)
+@kernel
 def rebase(shift, tp, tlast, ev_t, coll_t, cross_t, plate_t, tree_t, P):
     """Subtract ``shift`` (a whole number of plate periods) from every clock, so that times, and
     with them the plate phase w t, keep full precision in long runs. Event order is unchanged."""

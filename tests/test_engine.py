@@ -213,6 +213,28 @@ def test_triangle_plate_turning_points():
                 assert tp == pytest.approx(ref, abs=2e-9)
 
 
+def test_contact_time_exact_cases():
+    """The pair test predict runs for every neighbour (engine.contact_time), on closed forms."""
+    ct = E.contact_time
+    assert ct(1.0, 3.0, 0.0, 0.0, -2.0, 0.0, 0.0, 1.0) == 2.0           # head-on: gap 2 at speed 2
+    # oblique: |r + u s| = 1 with r = (2, 0.6, 0), u = (-1, 0, 0): s = 2 - sqrt(1 - 0.36) = 1.2
+    assert ct(0.0, 2.0, 0.6, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(1.2, rel=1e-15)
+    assert ct(0.0, 2.0, 1.0, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(2.0, rel=1e-15)  # tangent
+    assert ct(0.0, 2.0, 1.0 + 1e-9, 0.0, -1.0, 0.0, 0.0, 1.0) == math.inf             # misses
+    assert ct(0.0, 3.0, 0.0, 0.0, 2.0, 0.0, 0.0, 1.0) == math.inf                     # separating
+    assert ct(0.0, 3.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0) == math.inf                     # r.u = 0
+    assert ct(5.0, 1.0 - 1e-12, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0) == 5.0   # overlap by round-off, approaching
+    assert ct(5.0, 1.0 - 1e-12, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0) == math.inf   # ... separating
+    # a gap of 1e-9 closed at a glancing angle, against the root in 50 digits (mpmath): the
+    # smaller root is taken as c / (-b + sqrt(disc)), without the cancellation of -b - sqrt(disc)
+    mp = pytest.importorskip("mpmath")
+    mp.mp.dps = 50
+    rx, ux, uy = 1.0 + 1e-9, -1.0, 1e3
+    A, B, C = mp.mpf(ux) ** 2 + mp.mpf(uy) ** 2, mp.mpf(rx) * ux, mp.mpf(rx) ** 2 - 1
+    ref = (-B - mp.sqrt(B * B - A * C)) / A
+    assert ct(0.0, rx, 0.0, 0.0, ux, uy, 0.0, 1.0) == pytest.approx(float(ref), rel=1e-7)
+
+
 def test_pair_time_against_time_stepping():
     P = np.zeros(E.NP)
     P[E.P_R], P[E.P_G] = 0.5e-3, 9.81

@@ -312,31 +312,37 @@ def collide_plate(vz, vb, v_stick):
 # event prediction
 # =============================================================================================
 @kernel
+def contact_time(t, rx, ry, rz, ux, uy, uz, sig2):
+    """When two spheres at separation r (at time t) with relative velocity u come within
+    sqrt(sig2) of each other, or inf: the smaller root of |r + u s| = sig, if they approach
+    (r.u < 0) and their paths come that close (discriminant >= 0); t itself if they already
+    touch or overlap by round-off while approaching. Relative motion is linear (gravity cancels).
+    predict runs this for every neighbour, so it is written with one branch: the root only for
+    the hits."""
+    bb = rx * ux + ry * uy + rz * uz
+    cc = rx * rx + ry * ry + rz * rz - sig2
+    u2 = ux * ux + uy * uy + uz * uz
+    disc = bb * bb - u2 * cc
+    if (bb < 0.0) & (disc >= 0.0):
+        return t if cc <= 0.0 else t + cc / (-bb + math.sqrt(disc))    # no cancellation
+    return INF
+
+
+@kernel
 def pair_time(i, j, t, shx, shy, shz, pos, vel, tp, P):
-    """Collision time of i and j (with j's image shifted by sh), or inf. Both are evaluated at
-    time t without moving them; relative motion is linear since gravity cancels."""
+    """Collision time of i and j (with j's image shifted by sh), or inf: contact_time of the two
+    evaluated at time t without moving them (what predict does for each neighbour)."""
     g = P[P_G]
     di = t - tp[i]
     dj = t - tp[j]
-    dx = (pos[i, 0] + vel[i, 0] * di) - (pos[j, 0] + vel[j, 0] * dj) + shx
-    dy = (pos[i, 1] + vel[i, 1] * di) - (pos[j, 1] + vel[j, 1] * dj) + shy
-    dz = ((pos[i, 2] + (vel[i, 2] - 0.5 * g * di) * di)
+    rx = (pos[i, 0] + vel[i, 0] * di) - (pos[j, 0] + vel[j, 0] * dj) + shx
+    ry = (pos[i, 1] + vel[i, 1] * di) - (pos[j, 1] + vel[j, 1] * dj) + shy
+    rz = ((pos[i, 2] + (vel[i, 2] - 0.5 * g * di) * di)
           - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz)
     ux = vel[i, 0] - vel[j, 0]
     uy = vel[i, 1] - vel[j, 1]
     uz = (vel[i, 2] - g * di) - (vel[j, 2] - g * dj)
-    b = dx * ux + dy * uy + dz * uz
-    if b >= 0.0:
-        return INF                           # moving apart (or tangent): no collision
-    sig = 2.0 * P[P_R]
-    c = dx * dx + dy * dy + dz * dz - sig * sig
-    if c <= 0.0:
-        return t                             # touching/overlapping by round-off and approaching
-    u2 = ux * ux + uy * uy + uz * uz
-    disc = b * b - u2 * c
-    if disc < 0.0:
-        return INF
-    return t + c / (-b + math.sqrt(disc))    # smaller root, no cancellation
+    return contact_time(t, rx, ry, rz, ux, uy, uz, 4.0 * P[P_R] * P[P_R])
 
 
 @kernel
@@ -641,23 +647,16 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                 rx = x - (pos[j, 0] + vel[j, 0] * dj) + shx
                 ry = y - (pos[j, 1] + vel[j, 1] * dj) + shy
                 rz = z - (pos[j, 2] + (vel[j, 2] - 0.5 * g * dj) * dj) + shz
-                # a contact ahead if approaching (bb < 0) and the paths come within sig (disc >= 0);
-                # one branch on both (& of the two tests), the root only for the hits
-                bb = rx * ux + ry * uy + rz * uz
-                cc = rx * rx + ry * ry + rz * rz - sig2
-                u2 = ux * ux + uy * uy + uz * uz
-                disc = bb * bb - u2 * cc
-                if (bb < 0.0) & (disc >= 0.0):
-                    tt = t if cc <= 0.0 else t + cc / (-bb + math.sqrt(disc))
-                    if tt < best:
-                        best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
-                    if tt < coll_t[j]:         # j meets i before its own collision
-                        coll_t[j] = tt
-                        ev_type[j] = EV_PAIR
-                        ev_partner[j] = i
-                        ev_pcount[j] = ncoll[i]
-                        ev_t[j] = min(tt, cross_t[j])
-                        tree_update(j, ev_t, tree, tree_t, M)
+                tt = contact_time(t, rx, ry, rz, ux, uy, uz, sig2)
+                if tt < best:
+                    best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
+                if tt < INF and tt < coll_t[j]:    # j meets i before its own collision
+                    coll_t[j] = tt
+                    ev_type[j] = EV_PAIR
+                    ev_partner[j] = i
+                    ev_pcount[j] = ncoll[i]
+                    ev_t[j] = min(tt, cross_t[j])
+                    tree_update(j, ev_t, tree, tree_t, M)
             j = cell_next[j]
 
     coll_t[i] = best

@@ -519,12 +519,22 @@ def case_weak_shaking_warmup_budget(level):
 
 def case_strong_shaking(level, f):
     """Gamma >> 1 (sine, a = 1 mm): dilute, very hot gas. The mean energy gain per plate collision
-    is 4 <V_b^2> psi-corrected: 2 a^2 w^2 psi_sine(gamma) with gamma from the measured T_z."""
+    is 4 <V_b^2> psi-corrected: 2 a^2 w^2 psi_sine(gamma) with gamma from the measured T_z.
+
+    Run length: at f = 632 Hz (Gamma 1607) the 20 spheres fly ~20 m high; each has a pair
+    collision every 1.9 s and a plate hit every 3.8 s, so T_z relaxes slowly: batch means of a
+    1e4 s run give an integrated autocorrelation time of ~10-16 s (converged only for blocks
+    >= 200 s), and the start takes ~200 s to settle. With the earlier 300 s sample the blocking error of a 150 s half was 2.7 times too
+    small (8.5 against a spread of 23 m2/s2 between half means), so the halves test failed for
+    want of statistics: hence a 300 s warm-up and a 4000 s sample, sampled every 10 ms."""
     from . import theory as T
     from .params import Diagnostics, Physics, RunControl
     ph = Physics(N=20, e_p=0.9, e_w=1.0, f=f, a=1e-3)
-    tw, ts = (60.0, 300.0) if level == "full" else (10.0, 10.0)
-    ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=2e-3, seed=5, max_cpu_s=300, progress_s=0)
+    if level != "full":
+        tw, ts, dt = 10.0, 10.0, 2e-3
+    else:
+        tw, ts, dt = (300.0, 4000.0, 1e-2) if f > 500 else (60.0, 300.0, 2e-3)
+    ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=dt, seed=5, max_cpu_s=300, progress_s=0)
     ds, c = _simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
     fin, bad = _finite_outputs(ds)

@@ -476,15 +476,14 @@ def test_argmin8_is_first_minimum():
 
 def test_kernels_compiled_without_reference_counting():
     """Numba's reference counting (atomic incref/decref of array arguments) once took 57 % of the
-    event loop's CPU time (engine.kernel): every jitted engine function is a kernel, compiled
-    without it and not inlined by Numba, except the three that allocate."""
+    event loop's CPU time (engine.kernel): every jitted engine function is compiled without it,
+    and the work arrays the loop needs are allocated outside (predict_scratch, not jitted)."""
     from numba.core.registry import CPUDispatcher
-    allocating = {"predict_scratch", "run_events", "predict_all"}
     jitted = {name: f for name, f in vars(E).items() if isinstance(f, CPUDispatcher)}
-    assert allocating < set(jitted) and len(jitted) > 20
+    assert {"run_events", "predict_all", "predict", "tree_update"} < set(jitted) and len(jitted) > 20
     for name, f in jitted.items():
-        assert f.targetoptions.get("_nrt", True) is (name in allocating), name
-        assert f.targetoptions.get("inline", "never") == "never", name
+        assert f.targetoptions.get("_nrt", True) is False, name
+    assert "predict_scratch" not in jitted
 
 
 def _check_cells(st):

@@ -146,15 +146,16 @@ PR_VY2D = 6
 PR_VZ2D = 7
 NPR = 8
 
-# Every kernel except the three that allocate (predict_scratch, run_events, predict_all) is
-# compiled without Numba's reference counting (NRT). With it, a function taking arrays increfs
-# and decrefs some of them (atomic instructions) on entry and exit wherever Numba's pruning pass
-# misses the pair, and once LLVM inlines the kernels into the event loop those sit in the hot
-# path: perf on the JIT code put 57 % of the CPU time of the N = 32000 periodic gas in
-# NRT_incref/NRT_decref. The kernels allocate nothing, so nothing is lost; the allocating three
-# refcount their arguments once per call of the whole loop. (Numba-level inline="always" is not
-# used either: an inlined body refcounts its array arguments in the caller's NRT context.)
+# Every jitted function is compiled without Numba's reference counting (NRT). With it, a function
+# taking arrays increfs and decrefs some of them (atomic instructions) on entry and exit wherever
+# Numba's pruning pass misses the pair, and an inlined body refcounts its arrays in the caller:
+# perf on the JIT code put 57 % of the CPU time of the N = 32000 periodic gas in
+# NRT_incref/NRT_decref. Nothing here allocates (predict's work arrays come from the caller,
+# predict_scratch), so nothing is lost. Without refcounts, the helpers of the event loop can be
+# inlined by Numba (`inlined`): LLVM alone leaves predict, tree_update, axis_cells, ... as calls
+# that pass every array field by field.
 kernel = njit(cache=True, _nrt=False)
+inlined = njit(cache=True, _nrt=False, inline="always")
 
 INF = np.inf
 H_TOL = 1e-15        # [m] a sine-plate gap below this, while approaching, is a contact
@@ -215,7 +216,7 @@ def plate_v(t, P, I):
 # =============================================================================================
 # free flight
 # =============================================================================================
-@kernel
+@inlined
 def advance(i, t, pos, vel, tp, P):
     """Move particle i along its parabola to time t (updates its clock)."""
     dt = t - tp[i]
@@ -457,7 +458,7 @@ def cell_coords(c, ncx):
     return cy % ncx, cy // ncx, cz
 
 
-@kernel
+@inlined
 def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
     """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
     best = INF
@@ -495,7 +496,7 @@ def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz
     return best, face
 
 
-@kernel
+@inlined
 def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
     """The neighbouring cell coordinates c + d0 .. c + d1 along one axis of n cells, wrapped if
     periodic (else those outside dropped): scr_k[base + m] = coordinate * stride, scr_f[base + m]
@@ -519,13 +520,13 @@ def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
     return m
 
 
-@njit(cache=True)
 def predict_scratch():
-    """predict's work arrays (see its docstring), allocated once per caller."""
+    """predict's work arrays (see its docstring): allocated once per state (run.State.scratch) and
+    passed to run_events and predict_all, which allocate nothing."""
     return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(9, dtype=np.int64), np.empty(9)
 
 
-@kernel
+@inlined
 def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
             ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C,
             scr_c, scr_s, scr_k, scr_f):
@@ -705,7 +706,7 @@ def argmin8(a, g):
     return c, m
 
 
-@kernel
+@inlined
 def tree_update(s, ev_t, tree, tree_t, M):
     """Slot s's time changed: replay the matches on its path to the root. A node holds the
     winner of its 8 children (the slot with the earliest time, ties to the lower slot) and that
@@ -747,7 +748,7 @@ def tree_build(ev_t, tree, tree_t, M):
 # =============================================================================================
 # cell lists
 # =============================================================================================
-@kernel
+@inlined
 def cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     c = cell_of[i]
     p = cell_prev[i]
@@ -763,7 +764,7 @@ def cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     cell_of[i] = -1
 
 
-@kernel
+@inlined
 def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     h = cell_head[c]
     cell_next[i] = h
@@ -776,7 +777,7 @@ def cell_insert(i, c, cell_of, cell_head, cell_next, cell_prev, cell_occ):
     cell_of[i] = c
 
 
-@kernel
+@inlined
 def cell_occupied(c, cell_occ):
     """1 if cell c holds a particle, else 0 (one bit per cell: 64 cells per word, so the whole
     map stays in cache while the heads, 32 times larger, would not)."""
@@ -859,10 +860,10 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
 # =============================================================================================
 # the event loop
 # =============================================================================================
-@njit(cache=True)
+@kernel
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
                ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, cell_occ,
-               plate_t, plate_n, P, I, C, S, acc, prof, hist, max_events):
+               plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k, scr_f, S, acc, prof, hist, max_events):
     """Process events until n_samples more samples have been taken, or max_events events have
     been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
     N = I[I_N]
@@ -876,7 +877,6 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
     budget = I[I_BUDGET] == 1
-    scr_c, scr_s, scr_k, scr_f = predict_scratch()
     k = 0
     n_ev = 0
     while k < n_samples and n_ev < max_events:
@@ -1001,7 +1001,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             tree_update(i, ev_t, tree, tree_t, M)
             continue
         # ---- reschedule i (and j after a pair collision): the one call site of predict, which
-        # LLVM inlines here (so its 20 arrays are not passed on every event)
+        # is inlined here (a call would pass its 20 arrays field by field on every event)
         for q in range(2 if j >= 0 else 1):
             predict(i if q == 0 else j, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face,
                     ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t,
@@ -1009,15 +1009,15 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     return k
 
 
-@njit(cache=True)
+@kernel
 def predict_all(t, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
-                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C):
+                ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C,
+                scr_c, scr_s, scr_k, scr_f):
     for i in range(I[I_N]):
         ev_t[i] = INF
         coll_t[i] = INF
         cross_t[i] = INF
     tree_build(ev_t, tree, tree_t, I[I_M])
-    scr_c, scr_s, scr_k, scr_f = predict_scratch()
     for i in range(I[I_N]):
         predict(i, t, -1, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type, ev_partner,
                 ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k,

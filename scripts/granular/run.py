@@ -54,19 +54,21 @@ class State:
     P: np.ndarray
     I: np.ndarray
     C: np.ndarray
+    scratch: tuple = field(default_factory=E.predict_scratch)    # engine.predict's work arrays
     acc: np.ndarray = field(default_factory=lambda: np.zeros(6))
     t_offset: float = 0.0       # simulated time removed by rebasing
 
     def arrays(self):
         return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.coll_t,
                 self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
-                self.cell_next, self.cell_prev, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C)
+                self.cell_next, self.cell_prev, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C,
+                *self.scratch)
 
     def predict_args(self):
         """The arguments of engine.predict_all after its time."""
         return (self.pos, self.vel, self.tp, self.ncoll, self.ev_t, self.coll_t, self.cross_t, self.cross_face,
                 self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
-                self.cell_next, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C)
+                self.cell_next, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C, *self.scratch)
 
     @property
     def N(self):

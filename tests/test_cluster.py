@@ -78,9 +78,13 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
     run's own budget sets its runtime."""
     seen, n_own = set(), 0
     for rule, mem, runtime, _, bench in slurm_dry_run:
-        if rule == "cost_table" and rule not in COST["per_rule"]:
-            continue        # the table is written before its own benchmark file: a run from a fresh
-                            # clone cannot list it (measured earlier: 0.8 s, 135 MB; 1000 MB, 5 min)
+        if rule == "cost_table":
+            # the table does not measure itself (it is written before its own benchmark file, and
+            # errors.other_benchmarks skips that file): no row by design; it reads a few hundred
+            # small files (measured at 7f468a1: 0.8 s, 135 MB), so the defaults must do
+            assert "cost_table" not in COST["per_rule"]
+            assert mem <= 1000 and runtime <= 10, (rule, mem, runtime)
+            continue
         row = COST["per_rule"][_cost_label(bench)]
         peak = row["max_rss_mb"]
         assert row["measured"] > 0 and peak > 0

@@ -553,3 +553,31 @@ def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
     assert {o for r, o in jobs if r == "aggregate"} == {f"results/test/scenes/{s}.nc" for s in ("fig1a", "fig3", "fig3_inset")}
     assert {r for r, _ in jobs} == {"simulate", "aggregate", "fig1", "fig3", "fig5", "summary", "error_vs_runtime",
                                     "cost_table", "all"}
+
+
+def test_git_commit_is_dirty_for_code_not_for_regenerated_figures(tmp_path):
+    """Provenance: a rerun of the workflow rewrites the committed paper_figures/ (not dirty); a
+    changed tracked source file is dirty; so is a git that cannot answer."""
+    from granular.io import git_commit
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
+    git("init", "-q")
+    (tmp_path / "paper_figures").mkdir()
+    (tmp_path / "paper_figures" / "COST.md").write_text("a\n")
+    (tmp_path / "Snakefile").write_text("a\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "x.py").write_text("a\n")
+    git("add", "-A")
+    git("commit", "-q", "-m", "init")
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True).stdout.strip()
+    sub = tmp_path / "sub"                       # asked from a subdirectory, like the package's own
+    assert git_commit(sub) == head
+    (tmp_path / "paper_figures" / "COST.md").write_text("b\n")
+    assert git_commit(sub) == head
+    (tmp_path / "Snakefile").write_text("b\n")
+    assert git_commit(sub) == head + "-dirty"
+    (tmp_path / "Snakefile").write_text("a\n")
+    (tmp_path / ".git" / "index").write_bytes(b"garbage")    # status fails: not reported clean
+    assert git_commit(sub).endswith("-dirty")

@@ -68,16 +68,19 @@ def annotate(ds):
     return ds
 
 
-def git_commit() -> str:
+def git_commit(where: Path | None = None) -> str:
+    """HEAD of the repository holding this package (or ``where``), with "-dirty" if tracked files
+    differ from it outside paper_figures/, or if git cannot tell; "unknown" without git."""
     try:
-        here = Path(__file__).resolve().parent
+        here = Path(where) if where is not None else Path(__file__).resolve().parent
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
         commit = out.stdout.strip() or "unknown"
         # the committed outputs (paper_figures/) are rewritten by every run of the workflow: they
-        # do not make the code dirty
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ":/",
-                                ":(top,exclude)paper_figures"], cwd=here,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        # do not make the code dirty; a failing status (old git, odd environment) counts as dirty
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ":/",
+                             ":(top,exclude)paper_figures"], cwd=here, capture_output=True, text=True,
+                            timeout=10, env={**os.environ, "GIT_LITERAL_PATHSPECS": "0"})
+        dirty = st.returncode != 0 or bool(st.stdout.strip())
         return commit + ("-dirty" if dirty else "")
     except Exception:  # no git, not a repo: provenance says so rather than failing the run
         return "unknown"

@@ -218,21 +218,23 @@ def test_contact_time_exact_cases():
     ct = E.contact_time
     assert ct(1.0, 3.0, 0.0, 0.0, -2.0, 0.0, 0.0, 1.0) == 2.0           # head-on: gap 2 at speed 2
     # oblique: |r + u s| = 1 with r = (2, 0.6, 0), u = (-1, 0, 0): s = 2 - sqrt(1 - 0.36) = 1.2
-    assert ct(0.0, 2.0, 0.6, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(1.2, rel=1e-15)
-    assert ct(0.0, 2.0, 1.0, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(2.0, rel=1e-15)  # tangent
+    assert ct(0.0, 2.0, 0.6, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(1.2, rel=1e-15, abs=0)
+    assert ct(0.0, 2.0, 1.0, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(2.0, rel=1e-15, abs=0)  # tangent
     assert ct(0.0, 2.0, 1.0 + 1e-9, 0.0, -1.0, 0.0, 0.0, 1.0) == math.inf             # misses
     assert ct(0.0, 3.0, 0.0, 0.0, 2.0, 0.0, 0.0, 1.0) == math.inf                     # separating
     assert ct(0.0, 3.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0) == math.inf                     # r.u = 0
     assert ct(5.0, 1.0 - 1e-12, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0) == 5.0   # overlap by round-off, approaching
     assert ct(5.0, 1.0 - 1e-12, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0) == math.inf   # ... separating
-    # a gap of 1e-9 closed at a glancing angle, against the root in 50 digits (mpmath): the
-    # smaller root is taken as c / (-b + sqrt(disc)), without the cancellation of -b - sqrt(disc)
+    # a small gap, against the root in 50 digits (mpmath): the smaller root is taken as
+    # c / (-b + sqrt(disc)); the cancelling form -b - sqrt(disc) would be off by ~1e-7 here
+    # (cc = 1 - sig2 is exact, so nothing else rounds badly)
     mp = pytest.importorskip("mpmath")
-    mp.mp.dps = 50
-    rx, ux, uy = 1.0 + 1e-9, -1.0, 1e3
-    A, B, C = mp.mpf(ux) ** 2 + mp.mpf(uy) ** 2, mp.mpf(rx) * ux, mp.mpf(rx) ** 2 - 1
-    ref = (-B - mp.sqrt(B * B - A * C)) / A
-    assert ct(0.0, rx, 0.0, 0.0, ux, uy, 0.0, 1.0) == pytest.approx(float(ref), rel=1e-7)
+    sig2 = 1.0 - 7.654321e-10
+    with mp.workdps(50):
+        cc = mp.mpf(1) - mp.mpf(sig2)
+        ref = cc / (1 + mp.sqrt(1 - cc))
+    assert ct(0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, sig2) == pytest.approx(float(ref), rel=1e-12, abs=0)
+    assert (1.0 - math.sqrt(1.0 - (1.0 - sig2))) != pytest.approx(float(ref), rel=1e-12, abs=0)    # the test can tell
 
 
 def test_pair_time_against_time_stepping():

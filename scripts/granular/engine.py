@@ -651,7 +651,9 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                 tt = contact_time(t, rx, ry, rz, ux, uy, uz, sig2)
                 if tt < best:
                     best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
-                if tt < INF and tt < coll_t[j]:    # j meets i before its own collision
+                # j meets i before its own collision (tt < INF first: a miss, the common case,
+                # never reads j's second cache line)
+                if tt < INF and tt < coll_t[j]:
                     coll_t[j] = tt
                     ev_type[j] = EV_PAIR
                     ev_partner[j] = i
@@ -1000,8 +1002,8 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             cross_t[i] = INF
             tree_update(i, ev_t, tree, tree_t, M)
             continue
-        # ---- reschedule i (and j after a pair collision): the one call site of predict, which
-        # is inlined here (a call would pass its 20 arrays field by field on every event)
+        # ---- reschedule i (and j after a pair collision): predict is inlined here (a call would
+        # pass its 26 arrays field by field on every event; predict_all is its other call site)
         for q in range(2 if j >= 0 else 1):
             predict(i if q == 0 else j, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face,
                     ev_type, ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_occ, plate_t,

@@ -524,9 +524,10 @@ def case_strong_shaking(level, f):
     Run length: at f = 632 Hz (Gamma 1607) the 20 spheres fly ~20 m high; each has a pair
     collision every 1.9 s and a plate hit every 3.8 s, so T_z relaxes slowly: batch means of a
     1e4 s run give an integrated autocorrelation time of ~10-16 s (converged only for blocks
-    >= 200 s), and the start takes ~200 s to settle. With the earlier 300 s sample the blocking error of a 150 s half was 2.7 times too
-    small (8.5 against a spread of 23 m2/s2 between half means), so the halves test failed for
-    want of statistics: hence a 300 s warm-up and a 4000 s sample, sampled every 10 ms."""
+    >= 200 s), and the start takes ~200 s to settle. With the earlier 300 s sample the blocking
+    error of a 150 s half was 2.7 times too small (8.5 against a spread of 23 m2/s2 between half
+    means), so the halves test failed for want of statistics: hence a 300 s warm-up and a 4000 s
+    sample, sampled every 10 ms."""
     from . import theory as T
     from .params import Diagnostics, Physics, RunControl
     ph = Physics(N=20, e_p=0.9, e_w=1.0, f=f, a=1e-3)

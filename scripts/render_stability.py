@@ -9,6 +9,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from granular.stability import render_markdown  # noqa: E402
+from granular.io import write_text  # noqa: E402
 from granular.workflow import log_to  # noqa: E402
 
 
@@ -16,11 +17,7 @@ def render(summary, out, log=print):
     import xarray as xr
     with xr.open_dataset(summary) as ds:
         text = render_markdown(ds.load())
-    tmp = out + ".tmp"
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, out)
+    write_text(text, out)
     log(f"{out}: {text.count(chr(10))} lines")
 
 

@@ -124,19 +124,26 @@ def clean_attrs(attrs: dict) -> dict:
     return out
 
 
-def write_netcdf(ds, path) -> Path:
-    """Write ``ds`` to ``path`` atomically: a temporary file in the same folder, then rename.
+def _umask_mode() -> int:
+    """The mode a plain ``open(path, "w")`` would give (0o666 less the umask), e.g. 0644."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
-    An interrupted run therefore leaves either the previous file or nothing, never a partial file.
+
+def atomic_write(path, write) -> Path:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
+
+    An interrupted write leaves either the previous file or nothing, never a partial file. The file
+    gets the umask's mode (0644 under umask 022), not mkstemp's private 0600.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ds = annotate(ds)
-    ds.attrs = clean_attrs(ds.attrs)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        write(tmp)
+        os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -145,3 +152,18 @@ def write_netcdf(ds, path) -> Path:
             pass
         raise
     return path
+
+
+def write_netcdf(ds, path) -> Path:
+    """Write ``ds`` (CF-annotated) to ``path`` atomically (:func:`atomic_write`)."""
+    ds = annotate(ds)
+    ds.attrs = clean_attrs(ds.attrs)
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+
+
+def write_text(text: str, path) -> Path:
+    """Write a text file atomically (:func:`atomic_write`)."""
+    def write(tmp):
+        with open(tmp, "w") as fh:
+            fh.write(text)
+    return atomic_write(path, write)

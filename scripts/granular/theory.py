@@ -1043,22 +1043,9 @@ def theory_grid(psi_model="exact", **lists):
 
 
 def write_dataset(ds, path):
-    """Write ``ds`` to netCDF atomically (temporary file in the same folder, then os.replace)."""
-    import os
-    import tempfile
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=os.path.basename(path) + ".", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``ds`` to netCDF atomically, as it is (no CF annotation added)."""
+    from .io import atomic_write
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
 
 
 # =============================================================================== Monte Carlo check

@@ -20,8 +20,6 @@ import itertools
 import math
 from dataclasses import dataclass, field
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from .params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed
@@ -390,11 +388,8 @@ def cached(fn, path, version: str):
         key = json.dumps(plain(kwargs), sort_keys=True)
         if key not in store["values"]:
             store["values"][key] = float(fn(**kwargs))
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-            with os.fdopen(fd, "w") as fh:
-                json.dump(store, fh, indent=1, sort_keys=True)
-            os.replace(tmp, path)
+            from .io import write_text
+            write_text(json.dumps(store, indent=1, sort_keys=True), path)
         return store["values"][key]
 
     return wrapper

@@ -17,7 +17,7 @@ def main(scenes, figures, csv, md, plots, log=print):
     figs = dict(zip([Path(p).stem for p in figures], open_all(figures)))
     df = S.table(sc, S.theory_point)
     S.write_csv(df, csv, provenance())
-    text = S.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05))
+    text = S.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05), scenes=sc)
     Path(md).parent.mkdir(parents=True, exist_ok=True)
     Path(md).write_text(text)
     log(f"summary: {len(df)} MD points -> {csv}, {md}")

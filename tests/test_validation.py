@@ -111,8 +111,10 @@ def cooling():
 
 def test_haff_law(cooling):
     checks = V.haff_checks(cooling, tol=0.02, flow_max=3.0)
-    for part in ("over t of", "over tau of", "homogeneous", "TC guard"):
+    for part in ("over t of", "over tau of", "homogeneous"):
         assert V.status(by_name(checks, part)) == "pass", by_name(checks, part)
+    # t_c = 0 switches the guard off: its count is reported, not counted as a pass
+    assert V.status(by_name(checks, "TC guard")) == "info"
     assert cooling[0]["T"][-1] < 0.4
 
 
@@ -132,8 +134,11 @@ def box():
 def test_gravity_box_equilibrium_and_energy(box):
     checks = V.gravity_checks(box, tol_drift=1e-10, tol_slope=0.05, iso_p_min=1e-3, min_counts=500, z_fit_min=5e-3,
                               n_coll_min=3e5)
-    for part in ("isotropic", "exact finite-N", "bulk", "relative energy drift", "guard", "barometric"):
+    for part in ("isotropic", "exact finite-N", "bulk", "relative energy drift", "below the bottom", "barometric"):
         assert V.status(by_name(checks, part)) == "pass", by_name(checks, part)
+    # true by construction (the run stops at n_coll; guards off): reported only
+    assert V.status(by_name(checks, "collisions (energy")) == "info"
+    assert V.status(by_name(checks, "guard events")) == "info"
     assert box["n_coll"] >= 3e5 and box["n_pp"] > 1000
 
 
@@ -155,6 +160,13 @@ def test_plate_elliptic_fixed_point_is_kept():
     r = V.plate_fixed_point(f=10.0, g=9.81, Gamma=0.5, n_bounces=100)
     assert r["t"].size == 100 and r["missed"] == 0
     assert np.max(np.abs(r["dt"])) < 1e-9 and np.max(np.abs(r["dv"])) < 1e-9
+    # the engine's snap distance and search-cap counter: round-off and zero (FAIL if not recorded)
+    cs = V.plate_contact_checks("fp", r["snap_max"], r["n_cap"], r["z_scale"])
+    assert [V.status(c) for c in cs] == ["pass", "pass"], cs
+    # the same checks flag a snap of 1000 round-off bounds and one capped search
+    bad = V.plate_contact_checks("fp", 1000 * V.plate_contact_checks("x", 0, 0, r["z_scale"])[1]["tolerance"], 1,
+                                 r["z_scale"])
+    assert [V.status(c) for c in bad] == ["FAIL", "FAIL"]
 
 
 def test_plate_exact_map_reproduces_the_fixed_point():

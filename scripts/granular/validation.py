@@ -63,6 +63,8 @@ import numpy as np
 
 from . import engine as E
 from . import stats
+from .checks import (OPS, RESOLVE_FRACTION, check, checks_dataset, engine_plate_health,  # noqa: F401
+                     plate_contact_checks, read_checks, status)
 from .params import Diagnostics, Physics, RunControl
 
 # ============================================================================================
@@ -126,74 +128,7 @@ def plate_period1(f, g, Gamma):
 # ============================================================================================
 # checks
 # ============================================================================================
-OPS = ("abs<=", "<=", ">=", "info")
-RESOLVE_FRACTION = 1.0 / 3.0     # an |deviation| <= tol check needs err <= tol/3 to be conclusive
-
-
-def check(name, value, tolerance, op="abs<=", err=math.nan, reference=math.nan, measured=math.nan,
-          unit="1", note=""):
-    """One validation check: pass if |value| <= tolerance ("abs<="), value <= tolerance ("<=")
-    or value >= tolerance (">="); "info" rows are reported but not judged. ``err`` is the statistical error of ``value`` (nan if none);
-    ``measured``/``reference`` are the raw numbers compared (for the table)."""
-    if op not in OPS:
-        raise ValueError(f"op must be one of {OPS}")
-    value = float(value)
-    if op == "abs<=":
-        ok = abs(value) <= tolerance
-    elif op == "<=":
-        ok = value <= tolerance
-    elif op == ">=":
-        ok = value >= tolerance
-    else:
-        ok = True                                 # reported, not judged
-    err = float(err)
-    # a deviation whose statistical error is not well below the tolerance cannot decide the check
-    resolved = (op != "abs<=" or not math.isfinite(err) or err <= RESOLVE_FRACTION * tolerance
-                or abs(value) - tolerance > 3.0 * err)         # failed by more than 3 errors
-    return dict(name=name, value=value, tolerance=float(tolerance), op=op, err=err,
-                reference=float(reference), measured=float(measured), unit=unit, note=note,
-                passed=bool(ok and math.isfinite(value)), resolved=bool(resolved))
-
-
-def status(c) -> str:
-    """'pass', 'FAIL', 'inconclusive' (statistical error above RESOLVE_FRACTION x tolerance) or 'info'."""
-    if c["op"] == "info":
-        return "info"
-    if not c["resolved"]:
-        return "inconclusive"
-    return "pass" if c["passed"] else "FAIL"
-
-
-def checks_dataset(checks):
-    """The list of :func:`check` dicts as variables along the dim ``check``."""
-    import xarray as xr
-    ds = xr.Dataset(coords={"check": [c["name"] for c in checks]})
-    for k in ("value", "tolerance", "err", "reference", "measured"):
-        ds[f"check_{k}"] = ("check", np.array([c[k] for c in checks], dtype=float))
-        ds[f"check_{k}"].attrs["units"] = "1"
-    for k in ("op", "unit", "note"):
-        ds[f"check_{k}"] = ("check", np.array([c[k] for c in checks], dtype=object).astype(str))
-    for k in ("passed", "resolved"):
-        ds[f"check_{k}"] = ("check", np.array([int(c[k]) for c in checks], dtype=np.int8))
-        ds[f"check_{k}"].attrs["units"] = "1"
-    return ds
-
-
-def read_checks(ds):
-    """The checks stored in a validation dataset, as a list of dicts."""
-    out = []
-    for i, name in enumerate(ds["check"].values):
-        c = {"name": str(name)}
-        for k in ("value", "tolerance", "err", "reference", "measured"):
-            c[k] = float(ds[f"check_{k}"].values[i])
-        for k in ("op", "unit", "note"):
-            c[k] = str(ds[f"check_{k}"].values[i])
-        c["passed"] = bool(ds["check_passed"].values[i])
-        c["resolved"] = bool(ds["check_resolved"].values[i])
-        out.append(c)
-    return out
-
-
+# the check model lives in granular.checks (shared with the stability suite and the summary)
 # ============================================================================================
 # shared measurement helpers
 # ============================================================================================
@@ -405,7 +340,9 @@ def scene_elastic(cfg):
         checks.append(check(f"elastic phi={ph}: KS p-value, velocities vs Maxwell-Boltzmann", r["ks_p"], pmin,
                             op=">=", measured=r["ks_D"], reference=0.0,
                             note=f"KS D = {r['ks_D']:.2e} over {r['n_v']} components; kurtosis {r['kurtosis']:.4f} (MB: 3)"))
-        checks.append(check(f"elastic phi={ph}: TC guard events", r["n_guard"], 0, op="<=", unit="count"))
+        # t_c = 0 here: the guard cannot fire, so the count is reported, not counted as a pass
+        checks.append(check(f"elastic phi={ph}: TC guard events (guard off, t_c = 0)", r["n_guard"], 0, op="info",
+                            unit="count"))
     ds = xr.Dataset(coords={"phi": phis})
     for k, u in (("rate", "1"), ("rate_ref", "1"), ("rate_rel_err", "1"), ("Z", "1"), ("Z_ref", "1"),
                  ("Z_err", "1"), ("ks_D", "1"), ("ks_p", "1"), ("kurtosis", "1"), ("T", "1"), ("t", "1"),
@@ -502,7 +439,8 @@ def haff_checks(runs, tol, flow_max, e_ref=None):
                    f"{100 * a2 / 4:+.2f} %"),
         check(f"{name}: homogeneous, max flow energy / uncorrelated value", float(max(np.max(x["flow"]) for x in runs)),
               flow_max, op="<=", note="coarse-grained flow field on 4^3 cells, every run"),
-        check(f"{name}: TC guard events", sum(x["n_guard"] for x in runs), 0, op="<=", unit="count"),
+        check(f"{name}: TC guard events (guard off, t_c = 0)", sum(x["n_guard"] for x in runs), 0, op="info",
+              unit="count"),
     ]
 
 
@@ -658,8 +596,11 @@ def gravity_checks(r, tol_drift, tol_slope, iso_p_min, min_counts, z_fit_min, n_
               measured=s_cs, reference=ref, unit="m-1", note="local-density approximation with CS"),
         check("gravity: relative energy drift max |E/E0 - 1|", drift, tol_drift, op="<=",
               note=f"over {r['n_coll']:.3g} collisions ({r['n_pp']:.3g} pair)"),
-        check("gravity: collisions (energy drift measured over)", r["n_coll"], n_coll_min, op=">=", unit="count"),
-        check("gravity: guard / plate-fix events", r["n_guard"] + r["n_fix"], 0, op="<=", unit="count"),
+        # the run stops at n_coll by construction, and t_c = v_stick = 0 switch the guards off: reported only
+        check("gravity: collisions (energy drift measured over)", r["n_coll"], n_coll_min, op="info", unit="count"),
+        check("gravity: guard events (guards off, t_c = v_stick = 0)", r["n_guard"], 0, op="info", unit="count"),
+        check("gravity: centres found below the bottom (plate_fix)", r["n_fix"], 0, op="<=", unit="count",
+              kind="bookkeeping"),
     ]
     return checks
 
@@ -705,7 +646,7 @@ def scene_gravity(cfg):
 # ============================================================================================
 # scene 4: one ball on a sine plate
 # ============================================================================================
-def engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=1.0, per_flight=64, max_samples=None):
+def engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=1.0, per_flight=64, max_samples=None, health=None):
     """Run the engine for one ball (vx = vy = 0, centred) and record every plate impact.
 
     Returns (t, v_out, n_missed): impact times and take-off velocities, read from the particle's
@@ -736,6 +677,9 @@ def engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=1.0, per_flight=64, max_sa
         last = c
     if st.C[E.C_WALL] or st.C[E.C_GUARD_STICK] or st.C[E.C_PLATE_FIX]:
         raise RuntimeError(f"single-ball run hit a wall or a guard: C = {st.C.tolist()}")
+    if health is not None:
+        health["snap_max"], health["n_cap"] = engine_plate_health(st)
+        health["t_end"] = float(st.now + st.t_offset)
     return np.array(ts), np.array(vs), missed
 
 
@@ -827,11 +771,19 @@ def plate_fixed_point(f=10.0, g=9.81, Gamma=0.5, r_p=1e-3, n_bounces=1000, L=1.0
     z_top = r_p + a + v_out ** 2 / (2 * g)
     z0 = z_top - 0.5 * g * s * s
     v0 = -g * s
-    t, v, missed = engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=L)
+    h = {}
+    t, v, missed = engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=L, health=h)
     k = np.arange(t.size)
     t_ex = t_star + k / f
     return dict(Gamma=Gamma, a=a, f=f, t=t, v=v, t_exact=t_ex, v_exact=np.full(t.size, v_out), trace=trace,
-                dt=t - t_ex, dv=v / v_out - 1.0, missed=missed)
+                dt=t - t_ex, dv=v / v_out - 1.0, missed=missed, snap_max=h["snap_max"], n_cap=h["n_cap"],
+                z_scale=_plate_scale(z_top, a, f, h["t_end"]))
+
+
+def _plate_scale(z_top, a, f, t_end):
+    """Largest term of the contact height: the flight's height, or the plate's a w t (the phase
+    w t is rounded relative to its size, so sin(w t) carries eps w t)."""
+    return max(abs(z_top) + a, a * 2.0 * math.pi * f * t_end)
 
 
 def plate_compare(z0, v0, f=10.0, g=9.81, Gamma=3.0, r_p=1e-3, n_bounces=40, L=1.0, dps=50, rel_shadow=1e-15):
@@ -839,13 +791,17 @@ def plate_compare(z0, v0, f=10.0, g=9.81, Gamma=3.0, r_p=1e-3, n_bounces=40, L=1
     ``rel_shadow`` (relative) higher: its divergence is what round-off of that size becomes."""
     w = 2 * math.pi * f
     a = Gamma * g / w ** 2
-    t_e, v_e, missed = engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=L)
+    h = {}
+    t_e, v_e, missed = engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=L, health=h)
     t_x, v_x, amb = exact_impacts(z0, v0, r_p, a, f, g, n_bounces, dps=dps)
     t_s, v_s, amb_s = exact_impacts(z0 * (1 + rel_shadow), v0, r_p, a, f, g, n_bounces, dps=dps)
     n = min(t_e.size, t_x.size)
     return dict(Gamma=Gamma, a=a, f=f, t_engine=t_e[:n], v_engine=v_e[:n], t_exact=t_x[:n], v_exact=v_x[:n],
                 ambiguous=(amb[:n] | amb_s[:n]), err_t=np.abs(t_e[:n] - t_x[:n]), err_v=np.abs(v_e[:n] - v_x[:n]),
-                shadow_t=np.abs(t_s[:n] - t_x[:n]), shadow_v=np.abs(v_s[:n] - v_x[:n]), missed=missed)
+                shadow_t=np.abs(t_s[:n] - t_x[:n]), shadow_v=np.abs(v_s[:n] - v_x[:n]), missed=missed,
+                snap_max=h["snap_max"], n_cap=h["n_cap"],
+                z_scale=_plate_scale(max(z0 + max(v0, 0.0) ** 2 / (2 * g),
+                                         r_p + float(np.max(v_e ** 2, initial=0.0)) / (2 * g)), a, f, h["t_end"]))
 
 
 def plate_compare_checks(r, label, tol_t, factor, floor_t):
@@ -896,6 +852,7 @@ def scene_plate(cfg):
         check("plate period-1 (elliptic): bounces recorded", fp["t"].size, int(cfg["n_bounces_stable"]), op=">=",
               unit="count"),
     ]
+    checks += plate_contact_checks("plate period-1 (elliptic)", fp["snap_max"], fp["n_cap"], fp["z_scale"])
     cmp_runs = []
     # the unstable period-1 orbit (hyperbolic) and a generic chaotic start
     Gu = float(cfg["Gamma_unstable"])
@@ -912,6 +869,7 @@ def scene_plate(cfg):
         cmp_runs.append(r)
         checks += plate_compare_checks(r, label, float(cfg["tol_t"]), float(cfg["shadow_factor"]),
                                        float(cfg["floor_t"]))
+        checks += plate_contact_checks(f"plate {label}", r["snap_max"], r["n_cap"], r["z_scale"])
         if label.startswith("period-1"):
             lam = hyperbolic_eigenvalue(G)
             lam_md = growth_factor(r["err_t"])

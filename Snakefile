@@ -17,6 +17,15 @@ min_version("9.0")
 
 sys.path.insert(0, str(Path(workflow.basedir) / "scripts"))
 from granular import workflow as wf  # noqa: E402  (pure Python: grid expansion, run merging, names)
+from granular.fingerprint import fingerprint  # noqa: E402
+
+
+def code_version(script):
+    """A rule's code fingerprint: its script and every granular module that script imports, as
+    normalised syntax trees (comments, docstrings and formatting do not count). Passed as a param,
+    so an edited function reruns exactly the rules whose code imports it; the profiles drop
+    Snakemake's own `code` trigger, which reruns on any edit of a script file."""
+    return fingerprint(Path(workflow.basedir) / "scripts" / script)
 
 
 # A --configfile replaces config.yaml; it is never merged into it (the scenes would mix). That is
@@ -49,11 +58,7 @@ try:
 except wf.ConfigError as e:
     raise WorkflowError(f"Invalid config: {e}")
 
-ENGINE_VERSION = wf.engine_version()  # params: editing the library reruns what depends on it
-THEORY_VERSION = wf.theory_version()
-AGGREGATE_VERSION = wf.code_version("scenes.py", "io.py")
-FIGURES_VERSION = wf.code_version("figures.py", "scenes.py", "io.py")
-SUMMARY_VERSION = wf.code_version("summary.py", "figures.py")
+ENGINE_VERSION = code_version("simulate.py")
 SCENES = list(PLAN.scenes)
 FIGURE_SCENES = {  # which scenes each figure plots; a figure is built if all its scenes exist
     "fig1": ["fig1a", "fig1b"],
@@ -99,7 +104,7 @@ rule numba_cache:
     output:
         f"{RESULTS}/numba_cache/warm.json",
     params:
-        code_version=ENGINE_VERSION,
+        code_version=code_version("numba_cache.py"),
         cache_dir=NUMBA_CACHE,
     log:
         f"{RESULTS}/logs/numba_cache.log",
@@ -152,7 +157,7 @@ rule aggregate:
         coords=lambda w: [c for c, _ in PLAN.scenes[w.scene].points],
         description=lambda w: PLAN.scenes[w.scene].description,
         base=lambda w: PLAN.scenes[w.scene].base,
-        code_version=AGGREGATE_VERSION,
+        code_version=code_version("aggregate.py"),
     log:
         f"{RESULTS}/logs/aggregate/{{scene}}.log",
     benchmark:
@@ -174,7 +179,7 @@ rule theory:
     params:
         scene=lambda w: w.scene,
         grid=lambda w: PLAN.scenes[w.scene].theory_grid,
-        code_version=THEORY_VERSION,
+        code_version=code_version("theory.py"),
     log:
         f"{RESULTS}/logs/theory/{{scene}}.log",
     benchmark:
@@ -203,8 +208,7 @@ for _fig in FIGS:
         params:
             fig=_fig,
             plots=PLOTS,
-            theory_version=THEORY_VERSION if _fig == "fig5" else "",
-            code_version=FIGURES_VERSION,
+            code_version=code_version(f"plot_{_fig}.py"),
         log:
             f"{RESULTS}/logs/{_fig}.log",
         benchmark:
@@ -232,8 +236,7 @@ rule summary:
         scenes=SCENES,
         figures=FIGS,
         plots=PLOTS,
-        theory_version=THEORY_VERSION,
-        code_version=SUMMARY_VERSION,
+        code_version=code_version("summary.py"),
     log:
         f"{RESULTS}/logs/summary.log",
     benchmark:

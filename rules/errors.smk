@@ -5,7 +5,7 @@
 #   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc
 #   cost_table        paper_figures/COST.md, COST.json    (terminal target; COST.json: the measured
 #                                                         peaks the rules' resources are set from)
-include: "errors_common.smk"  # ERRORS, ERRORS_VERSION, error_scene_runs, cost_jobs
+include: "errors_common.smk"  # ERRORS, error_scene_runs, cost_jobs
 
 
 rule theory_accuracy:
@@ -14,7 +14,7 @@ rule theory_accuracy:
         f"{RESULTS}/theory/accuracy.nc",
     params:
         quick=bool(ERRORS["theory_accuracy_quick"]),
-        theory_version=THEORY_VERSION,
+        code_version=code_version("theory_accuracy.py"),
     log:
         f"{RESULTS}/logs/theory_accuracy.log",
     benchmark:
@@ -26,7 +26,7 @@ rule theory_accuracy:
     conda:
         "../envs/environment.yaml"
     script:
-        "../scripts/run_theory_accuracy.py"
+        "../scripts/theory_accuracy.py"
 
 
 rule error_vs_runtime:
@@ -43,7 +43,7 @@ rule error_vs_runtime:
     params:
         scene_runs=error_scene_runs(),
         points_per_decade=int(ERRORS["points_per_decade"]),
-        code_version=ERRORS_VERSION,
+        code_version=code_version("plot_error_vs_runtime.py"),
     log:
         f"{RESULTS}/logs/error_vs_runtime.log",
     benchmark:
@@ -72,7 +72,7 @@ rule cost_table:
         groups=cost_jobs()[1],
         benchmarks=f"{RESULTS}/benchmarks",  # other rule files' benchmarks found there join the total
         planned_dirs=["simulate", "aggregate", "theory", "cost_table"],
-        code_version=ERRORS_VERSION,
+        code_version=code_version("cost_table.py"),
     log:
         f"{RESULTS}/logs/cost_table.log",
     benchmark:

@@ -1,7 +1,6 @@
 # Helpers of rules/errors.smk (plain Python on the workflow's PLAN; no rules here).
 ERRORS = {"theory_accuracy_quick": False, "points_per_decade": 8}
 ERRORS.update(config.get("errors", {}))
-ERRORS_VERSION = wf.code_version("errors.py", "figures.py", "io.py")
 
 
 def _run_file(key):

@@ -2,6 +2,7 @@
 # silently lie. One job per case (each under its own wall-clock guard, see
 # granular/stability.py), then results/stability/summary.nc and paper_figures/STABILITY.md.
 # Config: the top-level `stability:` section (level quick|full, optional case list).
+from granular import fingerprint as fp  # noqa: E402
 from granular import stability as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
 
 STAB = config.get("stability") or {}
@@ -12,7 +13,28 @@ if _unknown_cases:
     raise WorkflowError(f"Invalid config: stability.cases: unknown case(s) {_unknown_cases}; "
                         f"known: {_stab.case_names()}")
 STAB_WALL = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_LEVEL]) for c in STAB_CASES}
-STABILITY_VERSION = wf.code_version("stability.py")
+STABILITY_VERSION = fingerprint(Path(workflow.basedir) / "scripts/stability.py")  # summary, report
+
+
+def stability_case_version(case):
+    """A case reruns when the code it exercises changes: its own function and what that uses
+    (granular.fingerprint.function_fingerprint), the runner, and, for the bad-input cases, the
+    command line and the workflow files they run."""
+    import hashlib
+    fn = _stab.CASES[case]["fn"]
+    parts = [fp.function_fingerprint(fn.__module__, fn.__name__),
+             fp.source_fingerprint(Path(workflow.basedir) / "scripts/stability.py")]
+    parts += [fp.function_fingerprint(_stab.__name__, name, exclude=("CASES",)) for name in STAB_RUNNER]
+    if _stab.CASES[case]["group"] == "input":
+        base = Path(workflow.basedir)
+        parts.append(code_version("simulate.py"))
+        parts.append(fingerprint("workflow", "params"))
+        files = [base / "Snakefile", base / "scripts/schemas/config.schema.yaml", *sorted((base / "rules").glob("*.smk"))]
+        parts += [hashlib.sha256(f.read_bytes()).hexdigest()[:16] for f in files]
+    return "-".join(parts)
+
+
+STAB_RUNNER = ("run_case", "write_case")  # granular.stability functions every case job runs
 # what the `stability` target (and `all`) builds: nothing without a stability section
 STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md"] if "stability" in config else []
 
@@ -39,9 +61,7 @@ rule stability_case:
         case=lambda w: w.stab_case,
         level=STAB_LEVEL,
         wall_s=lambda w: STAB_WALL[w.stab_case],
-        code_version=ENGINE_VERSION,
-        theory_version=THEORY_VERSION,
-        stability_version=STABILITY_VERSION,
+        code_version=lambda w: stability_case_version(w.stab_case),
     log:
         f"{RESULTS}/logs/stability/{{stab_case}}.log",
     benchmark:

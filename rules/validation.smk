@@ -6,11 +6,11 @@
 #   validation         the target: all of the above (also part of `all`)
 #
 # Settings and tolerances: the `validation:` section of config.yaml (schema-checked). Uses RESULTS,
-# FIGURES, ENGINE_VERSION and the numba_cache rule of the Snakefile.
+# FIGURES and code_version() of the Snakefile.
 
 VALIDATION = config.get("validation", {})
 VALIDATION_SCENES = [s for s in ("elastic", "haff", "gravity", "plate") if s in VALIDATION]
-VALIDATION_VERSION = wf.code_version("validation.py")
+VALIDATION_VERSION = fingerprint("validation")  # the module and what it imports
 VALIDATION_DIR = f"{RESULTS}/validation"
 
 # what the `validation` target (and `all`) builds: nothing without a validation section
@@ -40,7 +40,7 @@ rule validation_scene:
     params:
         scene=lambda w: w.vscene,
         settings=lambda w: dict(sorted(VALIDATION[w.vscene].items())),  # key order must not rerun
-        code_version=ENGINE_VERSION,
+        code_version=code_version("validate.py"),
         validation_version=VALIDATION_VERSION,
     log:
         f"{RESULTS}/logs/validation/{{vscene}}.log",
@@ -66,7 +66,7 @@ rule validation_speed:
     params:
         scene="speed",
         settings=dict(sorted(VALIDATION.get("speed", {}).items())),
-        code_version=ENGINE_VERSION,
+        code_version=code_version("validate.py"),
         validation_version=VALIDATION_VERSION,
     log:
         f"{RESULTS}/logs/validation/speed.log",
@@ -92,7 +92,7 @@ rule validation_report:
         png=report(f"{FIGURES}/validation.png", caption="../scripts/report/validation.rst", category="Validation"),
         md=report(f"{FIGURES}/VALIDATION.md", category="Validation"),
     params:
-        validation_version=VALIDATION_VERSION,
+        code_version=code_version("plot_validation.py"),
     log:
         f"{RESULTS}/logs/validation/report.log",
     benchmark:

@@ -30,5 +30,5 @@ elif __name__ == "__main__":
     ap.add_argument("out")
     ap.add_argument("--cache-dir", default=os.environ.get("NUMBA_CACHE_DIR", "results/numba_cache"))
     a = ap.parse_args()
-    from granular.workflow import engine_version
-    main(a.out, engine_version(), os.path.abspath(a.cache_dir))
+    from granular.fingerprint import fingerprint
+    main(a.out, fingerprint(__file__), os.path.abspath(a.cache_dir))

@@ -96,5 +96,11 @@ def main(argv=None):
     return 0
 
 
-if __name__ == "__main__":
+if "snakemake" in globals():
+    from granular.workflow import log_to
+    sm = snakemake  # noqa: F821
+    with log_to(sm.log[0]) as log:           # the table is printed into the log
+        log(f"theory_accuracy.py --out {sm.output[0]}{' --quick' if sm.params.quick else ''}")
+        main(["--out", sm.output[0]] + (["--quick"] if sm.params.quick else []))
+elif __name__ == "__main__":
     sys.exit(main())

@@ -9,7 +9,7 @@ jobs: 50                       # SLURM jobs (or job groups) queued or running at
 latency-wait: 60               # shared file systems may show a job's outputs late
 rerun-incomplete: true
 show-failed-logs: true
-printshellcmds: true
+rerun-triggers: [mtime, params, input, software-env]   # code fingerprints are params (Snakefile)
 
 default-resources:
   mem_mb: 1000

@@ -30,35 +30,15 @@ DIAGNOSTICS_FIELDS = tuple(f.name for f in dataclasses.fields(Diagnostics))
 GRID_AXES = ("N", "r_p", "L", "e_p", "e_w", "drive", "f", "a", "g")
 SIG_DIGITS = 6
 
-# Library modules that do not influence a simulation's result. Editing them must not rerun the
-# (expensive) simulations, so they are left out of the engine fingerprint passed to `simulate`.
-# the modules a simulation's result depends on: an explicit allow-list, so adding or editing any
-# other library module (plots, summaries, validation, stability, ...) reruns no simulation
-ENGINE_MODULES = ("__init__.py", "engine.py", "run.py", "params.py", "stats.py", "io.py")
-
-
 class ConfigError(ValueError):
     """The config is inconsistent or a grid point is physically invalid (message names the key)."""
 
 
 # --------------------------------------------------------------------------- fingerprints
-def engine_version() -> str:
-    """Fingerprint of the library modules a simulation depends on (:data:`ENGINE_MODULES`)."""
-    from . import code_version
-    return code_version(*ENGINE_MODULES)
-
-
-def code_version(*modules: str) -> str:
-    """granular.code_version of the named library modules (those that exist)."""
-    from . import _HERE
-    from . import code_version as cv
-    return cv(*[m for m in modules if (_HERE / m).exists()])
-
-
 def theory_version() -> str:
-    from . import _HERE, code_version
-    names = [n for n in ("theory.py", "params.py") if (_HERE / n).exists()]
-    return code_version(*names) if names else "none"
+    """Fingerprint of the theory module and what it imports (the match_frequency cache's key)."""
+    from .fingerprint import fingerprint
+    return fingerprint("theory")
 
 
 # --------------------------------------------------------------------------- canonical numbers

@@ -1,0 +1,214 @@
+"""Code fingerprints for Snakemake ``params:``: what a rule's code computes, not how it is written.
+
+A fingerprint hashes the normalised syntax tree (``ast.dump`` without docstrings, positions or
+comments) of a script and of every ``granular`` module in its import closure, found by reading the
+``import`` statements (lazy ones inside functions too). A comment, docstring or formatting edit
+therefore changes nothing; an edited function changes the fingerprint of every rule whose code
+imports its module. An import of a ``granular`` module that does not exist raises
+:class:`FingerprintError`.
+
+:func:`function_fingerprint` narrows this to one function of a module and the module-level
+definitions it uses (so a stability case reruns only when the code it exercises changes).
+"""
+from __future__ import annotations
+
+import ast
+import copy
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+PACKAGE = "granular"
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+class FingerprintError(ImportError):
+    """An import names a module of the package that does not exist."""
+
+
+def _strip_docstrings(tree):
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def normalised(source: str) -> str:
+    """The syntax tree of ``source`` as text, without docstrings, comments or positions."""
+    return ast.dump(_strip_docstrings(ast.parse(source)), include_attributes=False)
+
+
+def _module_path(dotted: str) -> Path | None:
+    """File of ``granular.a.b`` (module or package), or None."""
+    parts = dotted.split(".")[1:]
+    base = PACKAGE_DIR.joinpath(*parts) if parts else PACKAGE_DIR
+    if parts and base.with_suffix(".py").is_file():
+        return base.with_suffix(".py")
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    return None
+
+
+def _tree(path: Path):
+    return _parse(path.read_text())
+
+
+@lru_cache(maxsize=None)
+def _parse(text: str):   # keyed by the text, so an edited file is parsed anew
+    return ast.parse(text)
+
+
+def _defined_names(path: Path) -> set:
+    names = set()
+    for node in _tree(path).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                names.update(n.id for n in ast.walk(t) if isinstance(n, ast.Name))
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update((a.asname or a.name).split(".")[0] for a in node.names)
+    return names
+
+
+def _imported_modules(nodes, package: str, where: str) -> set:
+    """``granular`` modules named by the import statements among ``nodes`` (relative to ``package``)."""
+    out = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == PACKAGE or a.name.startswith(PACKAGE + "."):
+                    out.add(a.name)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if not (mod == PACKAGE or mod.startswith(PACKAGE + ".")):
+                continue
+            out.add(mod)
+            mpath = _module_path(mod)
+            for a in node.names:       # ``from granular import run``: a submodule, or a name of the package
+                if _module_path(f"{mod}.{a.name}") is not None:
+                    out.add(f"{mod}.{a.name}")
+                elif mpath is not None and mpath.name == "__init__.py" and a.name != "*" \
+                        and a.name not in _defined_names(mpath):
+                    raise FingerprintError(f"{where}: 'from {mod} import {a.name}': {mod} has no module "
+                                           f"or name {a.name!r}")
+    for mod in out:
+        if _module_path(mod) is None:
+            raise FingerprintError(f"{where}: imports {mod!r}, which does not exist")
+    return out
+
+
+def _package_of(dotted: str) -> str:
+    path = _module_path(dotted)
+    return dotted if path.name == "__init__.py" else dotted.rsplit(".", 1)[0]
+
+
+def closure(modules) -> list[str]:
+    """Every ``granular`` module that importing ``modules`` can load, parent packages included."""
+    todo, seen = list(modules), set()
+    while todo:
+        mod = todo.pop()
+        if mod in seen:
+            continue
+        if _module_path(mod) is None:
+            raise FingerprintError(f"module {mod!r} does not exist")
+        seen.add(mod)
+        parts = mod.split(".")
+        todo.extend(".".join(parts[:k]) for k in range(1, len(parts)))      # parents run first
+        path = _module_path(mod)
+        todo.extend(_imported_modules(ast.walk(_tree(path)), _package_of(mod), str(path)))
+    return sorted(seen)
+
+
+def _script_modules(path: Path) -> set:
+    return _imported_modules(ast.walk(ast.parse(path.read_text())), PACKAGE, str(path))
+
+
+def _hash(parts) -> str:
+    h = hashlib.sha256()
+    for name, text in parts:
+        h.update(name.encode() + b"\0" + text.encode() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _module_parts(modules):
+    return [(m, normalised(_module_path(m).read_text())) for m in closure(modules)]
+
+
+def fingerprint(*targets) -> str:
+    """Fingerprint of scripts (paths ending in ``.py``) and/or modules (``"engine"`` or
+    ``"granular.engine"``) with their import closure."""
+    modules, parts = set(), []
+    for t in targets:
+        t = str(t)
+        if t.endswith(".py"):
+            path = Path(t)
+            parts.append((path.name, normalised(path.read_text())))
+            modules |= _script_modules(path)
+        else:
+            modules.add(t if t.startswith(PACKAGE) else f"{PACKAGE}.{t}")
+    return _hash(parts + _module_parts(modules))
+
+
+def source_fingerprint(path) -> str:
+    """Fingerprint of one file's normalised source alone (not what it imports)."""
+    path = Path(path)
+    return _hash([(path.name, normalised(path.read_text()))])
+
+
+def _function_parts(module: str, name: str, exclude=()):
+    """(normalised text of ``name`` and the module-level definitions it uses, granular modules imported)."""
+    module = module if module.startswith(PACKAGE) else f"{PACKAGE}.{module}"
+    path = _module_path(module)
+    if path is None:
+        raise FingerprintError(f"module {module!r} does not exist")
+    defs = {}
+    for node in _tree(path).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defs.setdefault(node.name, []).append(node)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                for n in ast.walk(t):
+                    if isinstance(n, ast.Name):
+                        defs.setdefault(n.id, []).append(node)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            for a in node.names:
+                defs.setdefault((a.asname or a.name).split(".")[0], []).append(node)
+    if name not in defs:
+        raise FingerprintError(f"{module} has no top-level {name!r}")
+    todo, used, seen = [name], [], set()
+    while todo:
+        n = todo.pop()
+        if n in seen or n not in defs or n in exclude:
+            continue
+        seen.add(n)
+        for node in defs[n]:
+            if node not in used:
+                used.append(node)
+            todo.extend(x.id for x in ast.walk(node) if isinstance(x, ast.Name))
+    used.sort(key=lambda node: node.lineno)
+    text = "\n".join(ast.dump(_strip_docstrings(ast.Module(body=[copy.deepcopy(node)], type_ignores=[])),
+                              include_attributes=False) for node in used)
+    imports = _imported_modules([x for node in used for x in ast.walk(node)], _package_of(module), str(path))
+    return f"{module}:{name}", text, imports | {_package_of(module)}
+
+
+def function_modules(module: str, name: str, exclude=()) -> list[str]:
+    """The ``granular`` modules that function ``name`` of ``module`` can load (its closure)."""
+    return closure(_function_parts(module, name, exclude)[2])
+
+
+def function_fingerprint(module: str, name: str, exclude=()) -> str:
+    """Fingerprint of function ``name`` of ``module``: its own code, the module-level definitions it
+    refers to (transitively, except the names in ``exclude``, e.g. a registry of every case), and
+    the closure of the ``granular`` modules those import (not the rest of ``module``)."""
+    key, text, imports = _function_parts(module, name, exclude)
+    return _hash([(key, text)] + _module_parts(imports))

@@ -21,11 +21,38 @@ from granular.io import write_netcdf  # noqa: E402
 from granular.params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed  # noqa: E402
 
 
+class OutputError(OSError):
+    """The output (or log) location cannot be written."""
+
+
+def check_writable(path: str, what: str) -> None:
+    """Create ``path``'s folder and make sure a file can be written there, before any work."""
+    import tempfile
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        if os.path.isdir(path):
+            raise IsADirectoryError(0, f"{path} is a directory")
+        parent = folder
+        while not os.path.exists(parent):
+            parent = os.path.dirname(parent)
+        if not os.path.isdir(parent):
+            raise NotADirectoryError(0, f"{parent} is not a folder")
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as e:
+        raise OutputError(f"cannot write the {what} {path}: {e.strerror or e}") from None
+
+
 def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None) -> None:
-    """Validate, simulate, write atomically. Nothing is written if anything fails."""
+    """Validate, check the output location, simulate, write atomically. Nothing is written if
+    anything fails."""
+    ph, ctrl, diag = build(physics, control, diagnostics)
+    check_writable(out, "output file")
+    if log_file:
+        check_writable(log_file, "log file")
     from granular.run import simulate
 
-    ph, ctrl, diag = build(physics, control, diagnostics)
     stream = open(log_file, "a", buffering=1) if log_file else sys.stderr
 
     def log(msg):
@@ -46,14 +73,15 @@ def _add_fields(p: argparse.ArgumentParser, cls, group: str, helps: dict):
     g = p.add_argument_group(group)
     for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
-        kw = {"dest": f"{group}.{f.name}", "default": None, "help": helps.get(f.name, "") + f" (default {f.default})"}
+        kw = {"dest": f"{group}.{f.name}", "default": None, "metavar": f.name.upper(),
+              "help": helps.get(f.name, "") + f" (default {f.default})"}
         if f.type in ("bool", bool):
             kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
             kw["metavar"] = "{true,false}"
         elif f.name == "drive":
-            kw["choices"] = ["sine", "triangle", "static"]
+            kw["choices"], kw["metavar"] = ["sine", "triangle", "static"], None
         elif f.name == "boundary":
-            kw["choices"] = ["box", "periodic"]
+            kw["choices"], kw["metavar"] = ["box", "periodic"], None
         else:
             kw["type"] = str          # validated (and named in errors) by granular.params
         g.add_argument(flag, **kw)
@@ -101,8 +129,7 @@ def join_negative_values(argv):
 
 def main(argv=None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     _add_fields(p, Physics, "physics", HELP)
     _add_fields(p, RunControl, "control", HELP)
     _add_fields(p, Diagnostics, "diagnostics", HELP)
@@ -118,9 +145,12 @@ def main(argv=None) -> int:
         if "seed" not in groups["control"]:
             groups["control"]["seed"] = derive_seed(Physics(**groups["physics"]))
         run(groups["physics"], groups["control"], groups["diagnostics"], args["out"], args["log"])
-    except ParameterError as e:
+    except (ParameterError, OutputError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted: nothing written", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -62,6 +62,33 @@ def save(ds, pdf, png, data_path, plot):
     plt.close(fig)
 
 
+def axis_limits(values, errors=None, max_err=math.inf, include=(), pad=0.05):
+    """(lo, hi) covering value +- error of every point with error <= ``max_err`` (NaNs skipped) and
+    the numbers in ``include``, widened by ``pad`` of the span on each side. Points with a larger
+    error do not stretch the axis (they are clipped or drawn at the edge)."""
+    v = np.ravel(np.asarray(values, dtype=float))
+    e = np.zeros_like(v) if errors is None else np.nan_to_num(np.ravel(np.asarray(errors, dtype=float)))
+    ok = np.isfinite(v) & (np.abs(e) <= max_err)
+    pts = np.concatenate([v[ok] - np.abs(e[ok]), v[ok] + np.abs(e[ok]), np.asarray(include, dtype=float)])
+    if pts.size == 0:
+        return None
+    lo, hi = float(pts.min()), float(pts.max())
+    span = hi - lo if hi > lo else max(abs(hi), 1.0)
+    return lo - pad * span, hi + pad * span
+
+
+def mark_off_scale(ax, x, y, lo, hi, color=None, ms=5):
+    """Draw points whose value lies outside (lo, hi) as arrows at the axis edge; returns their count."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    n = 0
+    for sel, edge, m in ((y > hi, hi, "^"), (y < lo, lo, "v")):
+        sel = sel & np.isfinite(y)
+        if sel.any():
+            ax.plot(x[sel], np.full(sel.sum(), edge), m, color=color, ms=ms, clip_on=False, mfc="none")
+            n += int(sel.sum())
+    return n
+
+
 def valid_bins(run, min_count_frac, max_rel_err):
     """Profile bins that carry meaning: enough density and a T_z error below ``max_rel_err``."""
     n = run["n"]
@@ -287,32 +314,67 @@ def fig4_data(scene, theory):
             out[f"{v}_kinetic_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN,
                                                                th[f"{v}_kinetic"].values))
             names += [f"{v}_kinetic_theory", f"{v}_kinetic_theory_at_md"]
+    corr = variant_series(th, "corrected")
+    if corr is not None:         # the corrected model (theory variants, granular.theory.CORRECTIONS)
+        for v in ("T_xy", "T_z"):
+            out[f"{v}_corrected_theory"] = ("N_theory", corr[v])
+            out[f"{v}_corrected_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN, corr[v]))
+            names += [f"{v}_corrected_theory", f"{v}_corrected_theory_at_md"]
     units = {k: T_UNITS for k in names}
     return finish(out, "fig4", units)
 
 
+def variant_series(th, variant):
+    """{T_xy, T_z: values} of one theory variant (dim ``variant``), or None if the file has none."""
+    if "T_xy_variant" not in th or "variant" not in th["T_xy_variant"].dims:
+        return None
+    names = [str(v) for v in th["variant"].values]
+    if variant not in names:
+        return None
+    i = names.index(variant)
+    return {v: th[f"{v}_variant"].isel(variant=i).values for v in ("T_xy", "T_z")}
+
+
+def fig4_limits(d):
+    """Main-axis limits of Fig. 4: N from 0 to the last MD point, T over the MD points (the theory
+    at N < 5 would otherwise set the range; the inset shows it all)."""
+    N = d["N"].values.astype(float)
+    xlim = (0.0, 1.05 * float(np.nanmax(N)))
+    vals = np.concatenate([d["T_xy_md"].values, d["T_z_md"].values])
+    errs = np.concatenate([d["T_xy_md_err"].values, d["T_z_md_err"].values])
+    lo, hi = axis_limits(vals, errs, include=(0.0,), pad=0.08)
+    return xlim, (0.0, hi)
+
+
 def plot_fig4(d):
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(4.5, 3.6))
-    ax.plot(d["N_theory"], d["T_xy_theory"], "-", color="tab:blue", label=r"$T_{xy}$ theory")
-    ax.plot(d["N_theory"], d["T_z_theory"], "-", color="tab:red", label=r"$T_z$ theory")
+    from matplotlib.lines import Line2D
+    fig, ax = plt.subplots(figsize=(4.8, 3.8))
+    models = [("", "-", 1.5, "model as printed")]
     if "T_z_kinetic_theory" in d:
-        ax.plot(d["N_theory"], d["T_xy_kinetic_theory"], ":", color="tab:blue", lw=1)
-        ax.plot(d["N_theory"], d["T_z_kinetic_theory"], ":", color="tab:red", lw=1,
-                label=r"theory, eq. (13)$\times\sqrt{2}$")
-    ax.errorbar(d["N"], d["T_xy_md"], yerr=d["T_xy_md_err"], fmt="o", color="tab:blue", ms=4, label=r"$T_{xy}$ MD")
-    ax.errorbar(d["N"], d["T_z_md"], yerr=d["T_z_md_err"], fmt="s", color="tab:red", ms=4, label=r"$T_z$ MD")
+        models.append(("_kinetic", ":", 1.0, r"eq. (13)$\times\sqrt{2}$"))
+    if "T_z_corrected_theory" in d:
+        models.append(("_corrected", "--", 1.2, "corrected model"))
+    for sfx, ls, lw, _ in models:
+        ax.plot(d["N_theory"], d[f"T_xy{sfx}_theory"], ls, color="tab:blue", lw=lw)
+        ax.plot(d["N_theory"], d[f"T_z{sfx}_theory"], ls, color="tab:red", lw=lw)
+    ax.errorbar(d["N"], d["T_xy_md"], yerr=d["T_xy_md_err"], fmt="o", color="tab:blue", ms=4)
+    ax.errorbar(d["N"], d["T_z_md"], yerr=d["T_z_md_err"], fmt="s", color="tab:red", ms=4)
     ax.axvline(float(d["N_peak_theory"]), color="tab:blue", lw=0.6, ls=":")
     ax.plot([float(d["N_peak_theory"])], [float(d["T_xy_peak_theory"])], "v", color="tab:blue", ms=6)
+    xlim, ylim = fig4_limits(d)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
     ax.set_xlabel("N")
     ax.set_ylabel(r"$T$ [m$^2$/s$^2$]")
-    ax.legend(fontsize=7, frameon=False, loc="upper right")
-    ins = ax.inset_axes([0.45, 0.35, 0.3, 0.3])
-    ins.loglog(d["N_theory"], d["T_xy_theory"], "-", color="tab:blue")
-    ins.loglog(d["N_theory"], d["T_z_theory"], "-", color="tab:red")
-    if "T_z_kinetic_theory" in d:
-        ins.loglog(d["N_theory"], d["T_xy_kinetic_theory"], ":", color="tab:blue", lw=0.8)
-        ins.loglog(d["N_theory"], d["T_z_kinetic_theory"], ":", color="tab:red", lw=0.8)
+    handles = [Line2D([], [], ls=ls, lw=lw, color="0.3", label=lab) for _, ls, lw, lab in models]
+    handles += [Line2D([], [], ls="", marker="o", color="tab:blue", ms=4, label=r"$T_{xy}$ MD"),
+                Line2D([], [], ls="", marker="s", color="tab:red", ms=4, label=r"$T_z$ MD")]
+    ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper right")
+    ins = ax.inset_axes([0.38, 0.42, 0.3, 0.3])
+    for sfx, ls, lw, _ in models:
+        ins.loglog(d["N_theory"], d[f"T_xy{sfx}_theory"], ls, color="tab:blue", lw=0.8 * lw)
+        ins.loglog(d["N_theory"], d[f"T_z{sfx}_theory"], ls, color="tab:red", lw=0.8 * lw)
     ins.loglog(d["N"], d["T_xy_md"], "o", color="tab:blue", ms=2)
     ins.loglog(d["N"], d["T_z_md"], "s", color="tab:red", ms=2)
     ins.tick_params(labelsize=6)
@@ -380,6 +442,9 @@ def fig5_data(scenes, names, fluxes_fn):
     return finish(out, "fig5")
 
 
+FIG5_MAX_ERR = 0.25  # a ratio known worse than +-0.25 does not set the y-axis
+
+
 def plot_fig5(d):
     import matplotlib.pyplot as plt
     names = sorted({str(v).rsplit("_point", 1)[0] for v in d.coords if str(v).endswith("_point")})
@@ -388,6 +453,7 @@ def plot_fig5(d):
     for ax, name in zip(axes[0], names):
         x = d[f"{name}_x"].values
         Ns = d[f"{name}_N"].values
+        drawn = []  # (x, y, err, colour) of every drawn series
         for q, m in markers.items():
             y, e = d[f"{name}_{q}_ratio"].values, d[f"{name}_{q}_ratio_err"].values
             if not np.isfinite(y).any():
@@ -395,7 +461,8 @@ def plot_fig5(d):
             for N in np.unique(Ns) if d[f"{name}_x"].attrs.get("long_name") == "e_p" else [None]:
                 sel = Ns == N if N is not None else np.ones_like(x, bool)
                 lab = q if N is None else f"{q} N={N}"
-                ax.errorbar(x[sel], y[sel], yerr=e[sel], fmt=m, ms=3, label=lab, mfc="none" if N == Ns.min() else None)
+                eb = ax.errorbar(x[sel], y[sel], yerr=e[sel], fmt=m, ms=3, label=lab, mfc="none" if N == Ns.min() else None)
+                drawn.append((x[sel], y[sel], e[sel], eb[0].get_color()))
         ax.axhline(1.0, color="k", lw=0.8)
         xl = d[f"{name}_x"].attrs.get("long_name", "x")
         ax.set_xlabel("$e_p$" if xl == "e_p" else "N")
@@ -404,6 +471,241 @@ def plot_fig5(d):
         ax.set_ylabel("measured / theory")
         ax.set_title(name, fontsize=9)
         ax.legend(fontsize=5, frameon=False, ncol=2)
+        if drawn:
+            ys = np.concatenate([t[1] for t in drawn])
+            es = np.concatenate([t[2] for t in drawn])
+            lim = axis_limits(ys, es, max_err=FIG5_MAX_ERR, include=(1.0,))
+            if lim is not None:
+                lo, hi = lim
+                ax.set_ylim(lo, hi)
+                n_off = sum(mark_off_scale(ax, xs, ys_, lo, hi, color=c) for xs, ys_, _, c in drawn)
+                ok = np.isfinite(ys)
+                n_clip = int(np.sum(ok & ((ys - es < lo) | (ys + es > hi)))) - n_off
+                notes = []
+                if n_clip > 0:
+                    notes.append(f"{n_clip} error bar(s) clipped")
+                if n_off > 0:
+                    notes.append(f"{n_off} point(s) off scale (arrows)")
+                if notes:
+                    ax.set_title(f"{name} ({'; '.join(notes)})", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- Fig. 6 (beyond the paper)
+def ablation_steps(corrections):
+    """[(step name, fluxes kwargs)]: the printed model, then each correction added in turn
+    (``corrections`` in ablation order, e.g. granular.theory.CORRECTIONS)."""
+    names = list(corrections)
+    steps = [("paper", {"model": "paper"})]
+    for k in range(1, len(names) + 1):
+        steps.append(("paper+" + "+".join(names[:k]), {"model": "corrected", "corrections": names[:k]}))
+    return steps
+
+
+def _at_N(th_N, values, N):
+    """Theory values on its N grid, log-interpolated to the MD N (as fig4's ``_at_md``)."""
+    return np.interp(np.log(np.asarray(N, dtype=float)), np.log(np.asarray(th_N, dtype=float)), values)
+
+
+def temperature_deviations(scene, theory, models=("paper", "kinetic", "corrected")):
+    """model / MD - 1 for T_xy and T_z at the scene's N, per model: {model: {T_xy: (dev, err), ...}}.
+
+    Models come from the theory variants (``T_xy_variant``); without them, 'paper' is ``T_xy`` and
+    'kinetic' ``T_xy_kinetic``. The error is the MD's standard error propagated (the theory is exact)."""
+    th = squeeze_theory(theory, keep=("N",))
+    N = scene["N"].values
+    out = {}
+    for m in models:
+        series = variant_series(th, m)
+        if series is None:
+            sfx = {"paper": "", "kinetic": "_kinetic"}.get(m)
+            if sfx is None or f"T_z{sfx}" not in th:
+                continue
+            series = {v: th[f"{v}{sfx}"].values for v in ("T_xy", "T_z")}
+        out[m] = {}
+        for v in ("T_xy", "T_z"):
+            md, err = scene[f"{v}_mean"].values, scene[f"{v}_mean_err"].values
+            model = _at_N(th["N"].values, series[v], N)
+            out[m][v] = (model / md - 1.0, model / md * err / md)
+    return out
+
+
+def fig6_data(scene, theory, fluxes_fn, corrections):
+    """MD flux / model flux (at the measured temperatures) for each ablation step, vs N, and the
+    models' T_xy, T_z deviations from the MD. ``fluxes_fn`` is granular.theory.fluxes (with
+    ``model=`` and ``corrections=``), ``corrections`` granular.theory.CORRECTIONS."""
+    import functools
+
+    import xarray as xr
+    sc = scene.isel(N=np.flatnonzero(scene["has_run"].values.astype(bool))) if "has_run" in scene else scene
+    steps = ablation_steps(corrections)
+    out = xr.Dataset(coords={"N": sc["N"].values, "step": [n for n, _ in steps]})
+    ratios = {q: np.full((len(steps), sc.sizes["N"]), np.nan) for q in FLUXES}
+    errs = {q: np.full((len(steps), sc.sizes["N"]), np.nan) for q in FLUXES}
+    for i, (_, kw) in enumerate(steps):
+        for j, row in enumerate(flux_ratios(sc, functools.partial(fluxes_fn, **kw), "N")):
+            for q in FLUXES:
+                ratios[q][i, j], errs[q][i, j] = row[q], row[q + "_err"]
+    for q in FLUXES:
+        out[f"{q}_ratio"] = (("step", "N"), ratios[q])
+        out[f"{q}_ratio_err"] = (("step", "N"), errs[q])
+    desc = dict(corrections)
+    out["step_added"] = ("step", ["(as printed)"] + [desc[n] for n in list(corrections)])
+    dev = temperature_deviations(sc, theory)
+    if dev:
+        out = out.assign_coords(model=list(dev))
+        for v in ("T_xy", "T_z"):
+            out[f"{v}_dev"] = (("model", "N"), np.array([dev[m][v][0] for m in dev]))
+            out[f"{v}_dev_err"] = (("model", "N"), np.array([dev[m][v][1] for m in dev]))
+    return finish(out, "fig6")
+
+
+def _step_label(step):
+    return "printed" if step == "paper" else "+" + step.rsplit("+", 1)[1]
+
+
+def plot_fig6(d):
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 3, figsize=(9.6, 5.6))
+    steps = [str(s) for s in d["step"].values]
+    colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(steps)))
+    N = d["N"].values.astype(float)
+    for ax, q in zip(axes.flat, FLUXES):
+        for k, (st, c) in enumerate(zip(steps, colours)):
+            y, e = d[f"{q}_ratio"].values[k], d[f"{q}_ratio_err"].values[k]
+            if not np.isfinite(y).any():
+                continue
+            ax.errorbar(N * (1 + 0.03 * (k - (len(steps) - 1) / 2)), y, yerr=e, fmt="o-", color=c, ms=3, lw=0.8,
+                        label=_step_label(st))
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_title(f"{q}: MD / model", fontsize=9)
+        ax.set_xlabel("N")
+        lim = axis_limits(d[f"{q}_ratio"].values, d[f"{q}_ratio_err"].values, max_err=FIG5_MAX_ERR, include=(1.0,))
+        if lim is not None:
+            ax.set_ylim(*lim)
+            for k, c in enumerate(colours):
+                mark_off_scale(ax, N, d[f"{q}_ratio"].values[k], lim[0], lim[1], color=c, ms=4)
+    axes.flat[0].legend(fontsize=6, frameon=False)
+    ax = axes.flat[4]
+    if "T_xy_dev" in d:
+        styles = {"paper": ("o", "-"), "kinetic": ("^", ":"), "corrected": ("s", "--")}
+        for m in [str(v) for v in d["model"].values]:
+            mk, ls = styles.get(m, ("x", "-."))
+            for v, c in (("T_xy", "tab:blue"), ("T_z", "tab:red")):
+                ax.errorbar(N, 100 * d[f"{v}_dev"].sel(model=m), yerr=100 * d[f"{v}_dev_err"].sel(model=m),
+                            fmt=mk + ls, color=c, ms=3, lw=0.8, mfc="none" if m != "corrected" else None,
+                            label=f"{v} {m}")
+        ax.axhspan(-5, 5, color="0.9", lw=0)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.legend(fontsize=5.5, frameon=False, ncol=2)
+    ax.set_xscale("log")
+    ax.set_xlabel("N")
+    ax.set_title("model / MD - 1 [%]", fontsize=9)
+    ax = axes.flat[5]
+    ax.axis("off")
+    lines = [f"{_step_label(st)}: {str(a)}" for st, a in zip(steps, d["step_added"].values)]
+    ax.text(0.0, 1.0, "ablation (each step adds one correction)\n" + "\n".join(lines), va="top", fontsize=6,
+            transform=ax.transAxes, wrap=True)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- validity map (beyond the paper)
+VALIDITY_MODELS = ("paper", "kinetic", "corrected")
+VALIDITY_DIMS = ("N", "r_p", "L", "e_p", "e_w", "f", "a", "g")
+
+
+def validity_data(scenes, theories, names, models=VALIDITY_MODELS):
+    """model / MD - 1 of T_xy and T_z at every run of every (held-out) scene, for each model.
+
+    Dims: ``point`` (all scenes' runs, in order) x ``model``. Per point: its scene, parameters, the
+    MD temperatures, and the pair collisions per plate collision (below ~2: Knudsen regime)."""
+    import xarray as xr
+    rows = []
+    for sc, th, name in zip(scenes, theories, names):
+        st = sc.stack(point=list(sc["theta"].dims)) if sc["theta"].dims else sc.expand_dims(point=[0])
+        for k in range(st.sizes["point"]):
+            p = st.isel(point=k)
+            if "has_run" in p and not bool(p["has_run"]):
+                continue
+            coords = {n: float(p[n]) for n in VALIDITY_DIMS if n in p.variables}
+            t = theory_at(th, **{n: v for n, v in coords.items() if n in th.dims})
+            row = {"scene": name, "drive": str(sc.attrs.get("drive", "")), **coords}
+            for v in ("T_xy", "T_z"):
+                row[f"{v}_md"] = float(p[f"{v}_mean"])
+                row[f"{v}_md_err"] = float(p[f"{v}_mean_err"])
+            n_pp = float(p["n_collisions_pp"]) if "n_collisions_pp" in p else np.nan
+            n_pl = float(p["n_collisions_plate"]) if "n_collisions_plate" in p else np.nan
+            row["pp_per_plate"] = 2.0 * n_pp / n_pl if n_pl else np.nan  # two particles per pair collision
+            for m in models:
+                series = variant_series(t, m) if "variant" in t.dims else None
+                if series is None:
+                    sfx = {"paper": "", "kinetic": "_kinetic"}.get(m)
+                    series = {v: t[f"{v}{sfx}"].values for v in ("T_xy", "T_z")} if sfx is not None and f"T_z{sfx}" in t else None
+                for v in ("T_xy", "T_z"):
+                    model = float(np.squeeze(series[v])) if series is not None else np.nan
+                    md, err = row[f"{v}_md"], row[f"{v}_md_err"]
+                    row[f"{m}_{v}_dev"] = model / md - 1.0
+                    row[f"{m}_{v}_dev_err"] = abs(model / md) * err / md
+            rows.append(row)
+    out = xr.Dataset(coords={"point": np.arange(len(rows)), "model": list(models)})
+    out["scene"] = ("point", [r["scene"] for r in rows])
+    out["drive"] = ("point", [r["drive"] for r in rows])
+    for n in VALIDITY_DIMS:
+        if any(n in r for r in rows):
+            out[n] = ("point", [r.get(n, np.nan) for r in rows])
+    for v in ("T_xy", "T_z"):
+        out[f"{v}_md"] = ("point", [r[f"{v}_md"] for r in rows])
+        out[f"{v}_md_err"] = ("point", [r[f"{v}_md_err"] for r in rows])
+        for s in ("dev", "dev_err"):
+            out[f"{v}_{s}"] = (("model", "point"), [[r[f"{m}_{v}_{s}"] for r in rows] for m in models])
+    out["pp_per_plate"] = ("point", [r["pp_per_plate"] for r in rows])
+    out["pp_per_plate"].attrs["long_name"] = "pair collisions of a particle per plate collision (2 n_pp / n_plate)"
+    units = {"T_xy_md": T_UNITS, "T_z_md": T_UNITS, "T_xy_md_err": T_UNITS, "T_z_md_err": T_UNITS,
+             "r_p": "m", "L": "m", "f": "Hz", "a": "m", "g": "m s-2"}
+    return finish(out, "validity", units)
+
+
+KNUDSEN_PP_PER_PLATE = 2.0  # fewer pair collisions per particle and plate collision: Knudsen regime
+
+
+def plot_validity(d, tol=0.05):
+    import matplotlib.pyplot as plt
+    scenes = list(dict.fromkeys(str(s) for s in d["scene"].values))
+    models = [str(m) for m in d["model"].values]
+    fig, axes = plt.subplots(2, 1, figsize=(max(5.0, 0.28 * d.sizes["point"] + 2.0), 5.4), sharex=True)
+    x = np.arange(d.sizes["point"])
+    width = 0.8 / max(len(models), 1)
+    styles = {"paper": ("o", "tab:gray"), "kinetic": ("^", "tab:orange"), "corrected": ("s", "tab:green")}
+    knudsen = d["pp_per_plate"].values < KNUDSEN_PP_PER_PLATE
+    for ax, v in zip(axes, ("T_xy", "T_z")):
+        ax.axhspan(-100 * tol, 100 * tol, color="0.92", lw=0)
+        ax.axhline(0.0, color="k", lw=0.6)
+        for k, m in enumerate(models):
+            mk, c = styles.get(m, ("x", "k"))
+            y = 100 * d[f"{v}_dev"].sel(model=m).values
+            if not np.isfinite(y).any():
+                continue
+            ax.errorbar(x + (k - (len(models) - 1) / 2) * width, y, yerr=100 * d[f"{v}_dev_err"].sel(model=m).values,
+                        fmt=mk, color=c, ms=4, label=m)
+        for i in np.flatnonzero(knudsen):
+            ax.axvspan(i - 0.5, i + 0.5, color="tab:purple", alpha=0.12, lw=0)
+        start = 0
+        for s in scenes:
+            n = int(np.sum(d["scene"].values == s))
+            if start:
+                ax.axvline(start - 0.5, color="0.4", lw=0.6)
+            if v == "T_xy":
+                ax.text(start + n / 2 - 0.5, 1.0, s.replace("validity_", ""), transform=ax.get_xaxis_transform(),
+                        ha="center", va="bottom", fontsize=6)
+            start += n
+        ax.set_ylabel(f"{v}: model / MD - 1 [%]", fontsize=8)
+    axes[0].legend(fontsize=6, frameon=False, ncol=len(models), loc="lower right")
+    axes[1].set_xticks(x)
+    axes[1].set_xticklabels([f"{int(n)}" for n in d["N"].values], fontsize=6)
+    axes[1].set_xlabel("N (per scene; shaded: fewer than 2 pair collisions per plate collision)", fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -112,7 +112,7 @@ def test_plate_time_against_brute_force(drive, f):
         z = r + rng.uniform(1.2 * a, 2e-2)
         vz = rng.uniform(-1, 1)
         if drive == "sine":
-            tp, _ = E.plate_time_sine(z, vz, t0, P)
+            tp, _, _ = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
         else:
             tp = E.plate_time_lin(z, vz, t0, P, I)
         s_fall = (vz + math.sqrt(vz * vz + 2 * P[E.P_G] * (z - r + a))) / P[E.P_G]
@@ -155,7 +155,7 @@ def test_sine_plate_never_misses_grazing_contacts(f):
             if hh[0] <= 0 or (hh[tt < t_touch - 0.02 * per] <= 1e-8).any():
                 continue            # not a clean grazing approach from above
             n_checked += 1
-            tp, _ = E.plate_time_sine(z, vz, t0, P)
+            tp, _, _ = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
             # 1) what it returns is a contact: h ~ 0 there
             assert abs(_h(tp, z, vz, t0, P, I)[0]) < 1e-12
             # 2) no earlier contact: h > 0 on a fine grid before tp
@@ -177,7 +177,7 @@ def test_sine_plate_no_redetection_after_bounce():
         v_in = vb - rng.uniform(1e-6, 1.0)            # approaching in the plate frame
         v_out = E.collide_plate(v_in, vb, 1e-6)
         z = zb + P[E.P_R]
-        tp, _ = E.plate_time_sine(z, v_out, t, P)
+        tp, _, _ = E.plate_time_sine(z, v_out, t, P, E.MAX_PLATE_ITER)
         assert tp > t
         assert abs(_h(tp, z, v_out, t, P, I)[0]) < 1e-12
         tt = np.linspace(t, tp, 5001)[1:-1]
@@ -193,9 +193,26 @@ def test_sine_plate_root_at_large_times_converges(t_abs):
         t0 = t_abs + rng.uniform(0, 1)
         z = P[E.P_R] + rng.uniform(1.5e-3, 2e-2)
         vz = rng.uniform(-1, 1)
-        tp, it = E.plate_time_sine(z, vz, t0, P)
-        assert it < 500
-        assert abs(_h(tp, z, vz, t0, P, I)[0]) < 1e-9 * max(1.0, t_abs / 10)
+        tp, it, capped = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
+        assert it < 500 and not capped
+        tol = _contact_tol(tp, z, vz, t0, P)
+        assert abs(_h(tp, z, vz, t0, P, I)[0]) < tol
+        # the tolerance is round-off: a contact time off by 1e-9 m of gap would fail it
+        s = tp - t0
+        hp = vz - P[E.P_G] * s - P[E.P_A] * P[E.P_OMEGA] * math.cos(P[E.P_OMEGA] * tp)
+        assert abs(_h(tp - 1e-9 / abs(hp), z, vz, t0, P, I)[0]) > tol
+
+
+def _contact_tol(tp, z, vz, t0, P):
+    """Round-off bound on the gap h at a returned sine-plate contact time tp: the search stops at
+    h < H_TOL; tp is known to spacing(tp), which moves h by |h'| spacing(tp) with |h'| <= |v_z| +
+    a w; the phase w tp is rounded to spacing(w tp), moving the plate by a times that; and the
+    parabola is summed to spacing of its largest term. Factor 2 for rounding in both the engine's
+    and this test's evaluation of h."""
+    a, w, g = P[E.P_A], P[E.P_OMEGA], P[E.P_G]
+    s = tp - t0
+    return E.H_TOL + 2.0 * ((abs(vz - g * s) + a * w) * np.spacing(tp) + a * np.spacing(w * tp)
+                            + np.spacing(abs(z) + abs(vz) * s + g * s * s))
 
 
 def test_triangle_plate_turning_points():

@@ -106,7 +106,8 @@ I_PROF = 8       # diagnostics on/off
 I_HIST = 9
 I_BUDGET = 10
 I_KS = 11        # index of the next sample (global, since sampling started)
-NI = 12
+I_PLATE_CAP = 12  # iteration cap of the sine-plate search (MAX_PLATE_ITER; lower only in tests)
+NI = 13
 
 # ---- counters C[...] ------------------------------------------------------------------------
 C_EVENTS = 0
@@ -120,7 +121,8 @@ C_INVALID = 7
 C_PLATE_ITER = 8     # total safe-step iterations in sine-plate predictions
 C_PLATE_FIX = 9      # particle found below the plate by more than round-off (should stay 0)
 C_SAMPLES = 10
-NC = 11
+C_PLATE_CAP = 11     # sine-plate searches stopped by the iteration cap (not a contact: should stay 0)
+NC = 12
 
 # ---- per-sample series columns S[k, ...] (events between sample k-1 and k) -------------------
 S_TX = 0
@@ -133,7 +135,24 @@ S_EZ = 6
 S_ETOT = 7
 S_NPP = 8
 S_VIR = 9        # collision virial sum r_ij . dp_i over pair collisions (pressure)
-NS = 10
+S_NPL = 10       # plate collisions (budget on)
+S_DPPL = 11      # sum of m (v_z' - v_z) over plate collisions (budget on)
+S_NW = 12        # side-wall collisions (budget on)
+NS = 13
+
+# ---- the accumulator acc[...] that take_sample copies into S[k, ...] and clears ------------
+A_EIN = 0
+A_EPP = 1
+A_EW = 2
+A_EZ = 3
+A_NPP = 4
+A_VIR = 5
+A_NPL = 6
+A_DPPL = 7
+A_NW = 8
+NA_SAMPLE = 9    # acc[:NA_SAMPLE] is per sample interval
+A_SNAP = 9       # NOT cleared by samples: signed plate snap z - r_p - z_b of largest |.| so far
+NA = 10
 
 # ---- profile accumulator columns ------------------------------------------------------------
 PR_N = 0
@@ -347,8 +366,9 @@ def pair_time(i, j, t, shx, shy, shz, pos, vel, tp, P):
 
 
 @kernel
-def plate_time_sine(z, vz, t, P):
-    """Earliest t' >= t with z(t') = r_p + a sin(w t') while approaching, by safe steps."""
+def plate_time_sine(z, vz, t, P, max_iter):
+    """Earliest t' >= t with z(t') = r_p + a sin(w t') while approaching, by safe steps.
+    Returns (t', iterations, capped); capped: max_iter steps ran out, t' is not a contact."""
     g = P[P_G]
     a = P[P_A]
     w = P[P_OMEGA]
@@ -356,7 +376,7 @@ def plate_time_sine(z, vz, t, P):
     M = g + a * w * w
     t0 = t
     it = 0
-    while it < MAX_PLATE_ITER:
+    while it < max_iter:
         it += 1
         s = t - t0
         zt = z + (vz - 0.5 * g * s) * s
@@ -371,17 +391,17 @@ def plate_time_sine(z, vz, t, P):
         h = zt - r - a * math.sin(w * t)
         hp = vzt - a * w * math.cos(w * t)
         if h < H_TOL and hp < 0.0:
-            return t, it
+            return t, it, False
         hh = h if h > 0.0 else 0.0
         step = (hp + math.sqrt(hp * hp + 2.0 * M * hh)) / M
         t_new = t + step
         if t_new <= t:
             # the step is below the resolution of t: the contact is here, to round-off
             if hp < 0.0:
-                return t, it
+                return t, it, False
             t_new = t + (abs(t) + 1e-300) * 4.5e-16   # h = 0, h' >= 0: move on by ~2 ulp
         t = t_new
-    return t, it
+    return t, it, True
 
 
 @kernel
@@ -601,8 +621,10 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
             # -- the plate (cached while v_z is unchanged) --
             if plate_n[i] != ncoll[i] or plate_t[i] < t:
                 if I[I_DRIVE] == DRIVE_SINE:
-                    tt, nit = plate_time_sine(z, vz, t, P)
+                    tt, nit, capped = plate_time_sine(z, vz, t, P, I[I_PLATE_CAP])
                     C[C_PLATE_ITER] += nit
+                    if capped:
+                        C[C_PLATE_CAP] += 1
                 else:
                     tt = plate_time_lin(z, vz, t, P, I)
                 plate_t[i] = tt
@@ -849,14 +871,31 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
     S[k, S_TY] = sy / N
     S[k, S_TZ] = sz / N
     S[k, S_ETOT] = etot
-    S[k, S_EIN] = acc[0]
-    S[k, S_EPP] = acc[1]
-    S[k, S_EW] = acc[2]
-    S[k, S_EZ] = acc[3]
-    S[k, S_NPP] = acc[4]
-    S[k, S_VIR] = acc[5]
-    for q in range(6):
+    S[k, S_EIN] = acc[A_EIN]
+    S[k, S_EPP] = acc[A_EPP]
+    S[k, S_EW] = acc[A_EW]
+    S[k, S_EZ] = acc[A_EZ]
+    S[k, S_NPP] = acc[A_NPP]
+    S[k, S_VIR] = acc[A_VIR]
+    S[k, S_NPL] = acc[A_NPL]
+    S[k, S_DPPL] = acc[A_DPPL]
+    S[k, S_NW] = acc[A_NW]
+    for q in range(NA_SAMPLE):
         acc[q] = 0.0
+
+
+@inlined
+def plate_snap(i, t, pos, P, I, C, acc):
+    """Put particle i (at time t) exactly onto the plate. The gap it had is round-off when the
+    contact time is right; its largest |value| is kept with its sign in acc[A_SNAP] (an error of
+    either sign shows there), and a gap below -1e-12 m is also counted in C[C_PLATE_FIX]."""
+    zb = plate_z(t, P, I)
+    snap = pos[i, 2] - P[P_R] - zb
+    if snap < -1e-12:
+        C[C_PLATE_FIX] += 1
+    if abs(snap) > abs(acc[A_SNAP]):
+        acc[A_SNAP] = snap
+    pos[i, 2] = zb + P[P_R]
 
 
 # =============================================================================================
@@ -910,11 +949,11 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                 e = 1.0                                # TC guard against inelastic collapse
                 C[C_GUARD_TC] += 1
             dE, qz, vir = collide_pair(i, j, e, pos, vel, L, periodic)
-            acc[4] += 1.0
-            acc[5] += vir
+            acc[A_NPP] += 1.0
+            acc[A_VIR] += vir
             if budget:
-                acc[1] += dE
-                acc[3] += qz
+                acc[A_EPP] += dE
+                acc[A_EZ] += qz
             ncoll[i] += 1
             ncoll[j] += 1
             tlast[i] = t
@@ -973,7 +1012,8 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             vel[i, ax] = collide_wall(v0, e)
             pos[i, ax] = xw - vel[i, ax] * (t - tp[i])
             if budget:
-                acc[2] += 0.5 * (v0 * v0 - vel[i, ax] * vel[i, ax])
+                acc[A_EW] += 0.5 * (v0 * v0 - vel[i, ax] * vel[i, ax])
+                acc[A_NW] += 1.0
             if plate_n[i] == ncoll[i]:
                 plate_n[i] += 1                        # v_z unchanged: plate time still valid
             ncoll[i] += 1
@@ -981,10 +1021,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             C[C_WALL] += 1
         elif typ == EV_PLATE:                          # ---- vibrating bottom
             advance(i, t, pos, vel, tp, P)
-            zb = plate_z(t, P, I)
-            if pos[i, 2] - P[P_R] - zb < -1e-12:
-                C[C_PLATE_FIX] += 1
-            pos[i, 2] = zb + P[P_R]                    # remove round-off: contact exactly
+            plate_snap(i, t, pos, P, I, C, acc)
             vb = plate_v(t, P, I)
             v0 = vel[i, 2]
             v1 = collide_plate(v0, vb, P[P_VSTICK])
@@ -992,7 +1029,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                 C[C_GUARD_STICK] += 1                   # sticking guard acted
             vel[i, 2] = v1
             if budget:
-                acc[0] += 0.5 * (v1 * v1 - v0 * v0)
+                acc[A_EIN] += 0.5 * (v1 * v1 - v0 * v0)
+                acc[A_NPL] += 1.0
+                acc[A_DPPL] += v1 - v0
             ncoll[i] += 1
             tlast[i] = t
             C[C_PLATE] += 1

@@ -50,6 +50,16 @@ VARIABLES = {
     "Q_w": ("W", "energy dissipation rate at the side walls"),
     "Q_z": ("W", "net vertical kinetic energy lost in particle-particle collisions, eq. (7)"),
     "dEdt": ("W", "rate of change of total (kinetic + potential) energy over the sample"),
+    "nu_plate": ("s-1", "rate of particle collisions with the vibrating plate (whole system)"),
+    "dE_plate": ("J", "mean kinetic energy gained per plate collision (m = 1 kg)"),
+    "dp_plate": ("kg m s-1", "mean vertical momentum m (v_z' - v_z) given per plate collision (m = 1 kg)"),
+    "nu_wall": ("s-1", "rate of particle collisions with the side walls (whole system)"),
+    "dE_wall": ("J", "mean kinetic energy lost per side-wall collision (m = 1 kg)"),
+    "nu_pp": ("s-1", "rate of particle-particle collisions (whole system: pairs per unit time)"),
+    "plate_snap_max": ("m", "run attribute: signed plate gap z - r_p - z_plate of largest magnitude at a "
+                       "plate event, warm-up and sampling (round-off if contact times are right)"),
+    "n_plate_search_cap": ("1", "run attribute: sine-plate searches stopped by their iteration cap, warm-up "
+                           "and sampling (each a missed contact time; should be 0)"),
     "trace_sim_time": ("s", "simulated sampling time at the trace point"),
     "trace_cpu_time": ("s", "CPU time of the event loop at the trace point"),
     "trace_theta_rel_err": ("1", "running relative standard error of theta"),

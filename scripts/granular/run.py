@@ -55,7 +55,7 @@ class State:
     I: np.ndarray
     C: np.ndarray
     scratch: tuple = field(default_factory=E.predict_scratch)    # engine.predict's work arrays
-    acc: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(E.NA))    # engine.A_* (run_events' acc)
     t_offset: float = 0.0       # simulated time removed by rebasing
 
     def arrays(self):
@@ -199,6 +199,7 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     I[E.I_NZB], I[E.I_NHB] = diag.n_zbins, diag.hist_bins
     I[E.I_PROF], I[E.I_HIST], I[E.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
     I[E.I_KS] = 1
+    I[E.I_PLATE_CAP] = E.MAX_PLATE_ITER
 
     ix = np.int32                   # indices (particles, slots, cells, kinds): half the cache footprint
     rec = particle_records(M)
@@ -326,6 +327,32 @@ def _budget(S, dt):
     # difference term is bounded and falls as 1/t).
     out["Q_in_err"] = stats.blocking_error((S[:, E.S_EPP] + S[:, E.S_EW]) / dt)[0]
     return out
+
+
+def _fluxes(S, dt):
+    """Per-flux MD measurements (whole system, m = 1) from the per-interval series: collision rates
+    with their blocking errors, and per-collision means as ratios of interval sums (ratio_error)."""
+    out = {}
+    for name, col in (("nu_plate", E.S_NPL), ("nu_wall", E.S_NW), ("nu_pp", E.S_NPP)):
+        x = S[:, col] / dt
+        out[name] = float(x.mean())
+        out[name + "_err"] = stats.blocking_error(x)[0]
+    for name, num, den in (("dE_plate", E.S_EIN, E.S_NPL), ("dp_plate", E.S_DPPL, E.S_NPL),
+                           ("dE_wall", E.S_EW, E.S_NW)):
+        if S[:, den].sum() > 0:
+            out[name], out[name + "_err"], _ = stats.ratio_error(S[:, num], S[:, den])
+        else:                                       # no such collision: no per-collision mean
+            out[name], out[name + "_err"] = math.nan, math.nan
+    return out
+
+
+def run_checks(st: State, warm_C=None) -> dict:
+    """The engine's correctness counters, which must stay at round-off / zero: ``plate_snap_max``
+    [m], the signed plate gap of largest |value| met at a plate event since the state was made,
+    and ``n_plate_search_cap``, the sine-plate searches stopped by their iteration cap (st.C's,
+    plus ``warm_C``'s when simulate has cleared C after the warm-up)."""
+    cap = int(st.C[E.C_PLATE_CAP]) + (int(warm_C[E.C_PLATE_CAP]) if warm_C is not None else 0)
+    return {"plate_snap_max": float(st.acc[E.A_SNAP]), "n_plate_search_cap": cap}
 
 
 def _theta(S):
@@ -467,6 +494,7 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
     attrs = {}
     if diag.budget:
         data.update(_budget(S, dt))
+        data.update(_fluxes(S, dt))
         dEdt = (S[-1, E.S_ETOT] - E_start) / t_s
         data["dEdt"] = float(dEdt)
         data["dEdt_err"] = math.nan
@@ -537,6 +565,7 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
         n_guard=int(C[E.C_GUARD_TC] + C[E.C_GUARD_STICK]), n_guard_tc=int(C[E.C_GUARD_TC]),
         n_guard_stick=int(C[E.C_GUARD_STICK]), n_plate_fix=int(C[E.C_PLATE_FIX]),
         plate_iterations=int(C[E.C_PLATE_ITER]), n_samples=int(S.shape[0]),
+        **run_checks(st, warm_C),                  # over warm-up and sampling
         n_collisions_warmup=int(warm_C[E.C_PP] + warm_C[E.C_WALL] + warm_C[E.C_PLATE]),
         n_guard_warmup=int(warm_C[E.C_GUARD_TC] + warm_C[E.C_GUARD_STICK]),
         sim_time_s=float(t_s), wall_time_s=float(wall), cpu_time_s=float(cpu),

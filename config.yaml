@@ -105,6 +105,45 @@ scenes:
     theory:
       N: {logspace: [2, 400, 80]}
 
+# Held-out points (issue 15 item 5): MD scenes the paper does not have, for the validity map
+# (paper_figures/validity.pdf|png: every model's T_xy, T_z against the MD at every point). Same
+# structure as `scenes:`; kept apart because they would push `snakemake -j2` (all) past ~15 min:
+# measured on one core, 15 runs: ~150 CPU s of event loop, ~250-300 CPU s as jobs (target `validity`).
+# No point coincides with a `scenes:` run, so these never change the paper's runs.
+validity_scenes:
+  validity_sine:
+    description: "held out: sine drive in the Fig. 4 box (f = 30 Hz, L = 4.8 cm, e_p = e_w = 0.95); tests psi for the sine"
+    physics: {drive: sine, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.95, e_w: 0.95}
+    grid:
+      N: [20, 50, 100, 200]
+    diagnostics: {profiles: true, budget: true}
+    theory_models: [paper, kinetic, corrected]
+
+  validity_e08:
+    description: "held out: e_p = e_w = 0.8, triangle drive, Fig. 4 box (f = 30 Hz, L = 4.8 cm)"
+    physics: {drive: triangle, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.8, e_w: 0.8}
+    grid:
+      N: [20, 50, 100, 200]
+    diagnostics: {profiles: true, budget: true}
+    theory_models: [paper, kinetic, corrected]
+
+  validity_box:
+    description: "held out: smaller box and higher frequency (L = 3.2 cm, f = 40 Hz), triangle, e_p = e_w = 0.95"
+    physics: {drive: triangle, f: 40.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 3.2e-2, e_p: 0.95, e_w: 0.95}
+    grid:
+      N: [20, 50, 100, 200]
+    diagnostics: {profiles: true, budget: true}
+    theory_models: [paper, kinetic, corrected]
+
+  validity_dense:
+    description: "held out: dense beds in the Fig. 4 box (N = 300-1000: about 0.7-2.4 monolayers, max solid fraction 0.09 at N = 500, 0.20 at N = 1000)"
+    physics: {drive: triangle, f: 30.0, a: 1.0e-3, N: 500, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.95, e_w: 0.95}
+    grid:
+      N: [300, 500, 1000]
+    diagnostics: {profiles: true, budget: true}
+    control: {max_cpu_s: 60.0}   # N = 1000 stops here (theta's error 3.5e-4 by then); N <= 500 reach the target
+    theory_models: [paper, kinetic, corrected]
+
 # Engine validation against exact hard-sphere results (rules/validation.smk; target `validation`):
 # results/validation/<scene>.nc, paper_figures/validation.pdf|png and VALIDATION.md. Reduced units
 # (sigma = 2 r_p = m = T0 = 1) for the periodic scenes, SI otherwise. Tolerances are set here,

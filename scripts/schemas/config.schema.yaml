@@ -50,6 +50,15 @@ properties:
     minProperties: 1
     propertyNames: {pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
     additionalProperties: {$ref: "#/$defs/scene"}
+  validity_scenes:
+    description: >
+      Held-out MD scenes (names validity_*) for the validity map (scripts/plot_validity.py):
+      same structure as `scenes`, run by their own target (not part of `all`: their cost would
+      push the full reproduction past ~15 minutes). No point may coincide with a `scenes` run.
+    type: object
+    default: {}
+    propertyNames: {pattern: "^validity_[A-Za-z0-9_]+$"}
+    additionalProperties: {$ref: "#/$defs/scene"}
   errors:
     description: "work-precision figure and cost table (rules/errors.smk, granular.errors)"
     type: object
@@ -271,3 +280,13 @@ $defs:
       theory:
         description: "theory grid overrides (default: the scene's MD grid)"
         $ref: "#/$defs/axes"
+      theory_models:
+        description: >
+          models the theory rule solves on the scene's grid (granular.theory.theory_grid models=):
+          paper (eqs. as printed), kinetic (eq. 13 times sqrt 2), corrected (granular.theory.CORRECTIONS;
+          with it the file also holds the ablation steps paper+c1, paper+c1+c2, ...)
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [paper, kinetic, corrected]}
+        default: [paper]

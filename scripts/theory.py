@@ -2,7 +2,9 @@
 
   python scripts/theory.py theta --e-p 0.9 [--json]
   python scripts/theory.py solve --N 50 --r-p 1.18e-3 --L 4.8e-2 --e-p 0.95 --e-w 0.95 \\
-         --drive triangle --f 30 --a 1e-3 [--g 9.81] [--psi-model exact|unity] [--json]
+         --drive triangle --f 30 --a 1e-3 [--g 9.81] [--psi-model exact|unity] [--json] \\
+         [--model paper|kinetic|corrected] [--corrections kinetic_flux,plate_momentum,...]
+  python scripts/theory.py --list-corrections      (the corrections of --model corrected, in order)
   python scripts/theory.py grid --N 10 20 50 --r-p ... --e-p 0.9 0.95 ... --out FILE.nc
 
 Bad input exits with code 2 and a message naming the parameter.
@@ -23,27 +25,36 @@ SOLVE_KEYS = ("T_xy", "T_z", "theta", "gamma", "psi", "Q_in", "Q_pp", "Q_w", "Q_
 
 def _parser():
     p = argparse.ArgumentParser(prog="theory.py", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="cmd", required=True)
+    p.add_argument("--list-corrections", action="store_true", dest="list_corrections",
+                   help="print the corrections of --model corrected (name and one line each) and exit")
+    sub = p.add_subparsers(dest="cmd")
     t = sub.add_parser("theta", help="eq. (11) root, asymptote (11a) and residual")
-    t.add_argument("--e-p", type=float, required=True, dest="e_p")
-    t.add_argument("--json", action="store_true")
+    t.add_argument("--e-p", type=float, required=True, dest="e_p", help="particle restitution e_p [1]")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
     for name in ("solve", "grid"):
         s = sub.add_parser(name, help="solve eqs. (4), (5)" if name == "solve" else "cartesian grid -> netCDF")
         nargs = None if name == "solve" else "+"
-        s.add_argument("--N", type=float, required=True, nargs=nargs)
-        s.add_argument("--r-p", type=float, required=True, nargs=nargs, dest="r_p")
-        s.add_argument("--L", type=float, required=True, nargs=nargs)
-        s.add_argument("--e-p", type=float, required=True, nargs=nargs, dest="e_p")
-        s.add_argument("--e-w", type=float, required=True, nargs=nargs, dest="e_w")
-        s.add_argument("--drive", type=str, required=True, nargs=nargs)
-        s.add_argument("--f", type=float, required=True, nargs=nargs)
-        s.add_argument("--a", type=float, required=True, nargs=nargs)
-        s.add_argument("--g", type=float, default=[theory.G_DEFAULT] if nargs else theory.G_DEFAULT, nargs=nargs)
-        s.add_argument("--psi-model", default="exact", dest="psi_model")
+        s.add_argument("--N", type=float, required=True, nargs=nargs, help="number of particles [1]")
+        s.add_argument("--r-p", type=float, required=True, nargs=nargs, dest="r_p", help="particle radius [m]")
+        s.add_argument("--L", type=float, required=True, nargs=nargs, help="side of the square bottom [m]")
+        s.add_argument("--e-p", type=float, required=True, nargs=nargs, dest="e_p",
+                       help="particle-particle restitution [1]")
+        s.add_argument("--e-w", type=float, required=True, nargs=nargs, dest="e_w", help="side-wall restitution [1]")
+        s.add_argument("--drive", type=str, required=True, nargs=nargs, help="plate motion: sine | triangle [-]")
+        s.add_argument("--f", type=float, required=True, nargs=nargs, help="drive frequency [Hz]")
+        s.add_argument("--a", type=float, required=True, nargs=nargs, help="drive amplitude [m]")
+        s.add_argument("--g", type=float, default=[theory.G_DEFAULT] if nargs else theory.G_DEFAULT, nargs=nargs,
+                       help="gravitational acceleration [m s-2] (default 9.81)")
+        s.add_argument("--psi-model", default="exact", dest="psi_model",
+                       help="psi(gamma) of eq. (13): exact | unity [-]")
         if name == "solve":
-            s.add_argument("--json", action="store_true")
+            s.add_argument("--model", default="paper", help="paper (default) | kinetic | corrected [-]")
+            s.add_argument("--corrections", default=None,
+                           help="comma-separated subset of the corrections for --model corrected "
+                                "(default all; see --list-corrections) [-]")
+            s.add_argument("--json", action="store_true", help="print one JSON object (T in m2 s-2, Q in W)")
         else:
-            s.add_argument("--out", required=True)
+            s.add_argument("--out", required=True, help="output netCDF file [path]")
     return p
 
 
@@ -54,7 +65,14 @@ def _plain(v):
 
 
 def run(argv=None):
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.list_corrections:
+        for k, v in theory.CORRECTIONS.items():
+            print(f"{k}\t{v}")
+        return 0
+    if args.cmd is None:
+        parser.error("a command is required: theta | solve | grid (or --list-corrections)")
     if args.cmd == "theta":
         th, res = theory.theta_elastic(args.e_p)
         out = {"theta": th, "theta_asymptote": float(theory.theta_asymptote(args.e_p)), "residual": res}
@@ -67,7 +85,8 @@ def run(argv=None):
     params = {k: getattr(args, k) for k in theory.GRID_PARAMS}
     if args.cmd == "solve":
         try:
-            r = theory.solve(**params, psi_model=args.psi_model)
+            cs = args.corrections.split(",") if args.corrections is not None else None
+            r = theory.solve(**params, psi_model=args.psi_model, model=args.model, corrections=cs)
         except TheoryError as e:
             print(f"theory.py: no solution: {e}", file=sys.stderr)
             return 3
@@ -96,7 +115,9 @@ def _from_snakemake(smk):
     """Snakemake ``script:`` entry: params.grid = {parameter: [values]} -> output[0] (netCDF)."""
     grid = dict(smk.params.grid)
     psi_model = grid.pop("psi_model", "exact")
-    ds = theory.theory_grid(psi_model=psi_model, **grid)
+    models = list(getattr(smk.params, "models", None) or ["paper"])
+    corrections = getattr(smk.params, "corrections", None)
+    ds = theory.theory_grid(psi_model=psi_model, models=models, corrections=corrections, **grid)
     from granular.io import provenance  # created, git_commit, package versions (workflow contract)
     ds.attrs.update(provenance())
     ds.attrs["scene"] = str(getattr(smk.params, "scene", ""))

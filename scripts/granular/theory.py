@@ -345,8 +345,15 @@ def Q_in(T_z, N, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper")
             / np.sqrt(math.pi * np.asarray(T_z)))
 
 
-def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
-    """All four fluxes (dict) at given temperatures."""
+def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper",
+           model="paper", corrections=None):
+    """All four fluxes (dict) at given temperatures; model/corrections as in :func:`solve`."""
+    if model != "paper" or corrections:
+        qm, cs = _model_args(model, qin_model, corrections)
+        if cs is not None:
+            from . import corrections as C
+            return C.fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, cs)
+        qin_model = qm
     return {"Q_in": Q_in(T_z, N, drive, a, f, g, psi_model, qin_model), "Q_pp": Q_pp(T_xy, T_z, N, r_p, L, e_p, g),
             "Q_w": Q_w(T_xy, N, L, e_w), "Q_z": Q_z(T_xy, T_z, N, r_p, L, e_p, g)}
 
@@ -606,8 +613,12 @@ def _trajectories(wf, c, th):
     return valid, np.where(valid, weight, 0.0), 0.5 * (w * w - c * c), sig
 
 
-def plate_flux_integrals(c, waveform, M=256, order=24):
+def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
     """(I, J) = int_0^1 (V_b + c) valid (gain, 1) d(phase) for incoming speeds c (array, units a f).
+
+    extra=True also returns P = int (V_b + c) valid (c + w_final) and H = int (V_b + c) valid n_hits
+    (momentum given and plate hits per arrival, times c; n_hits counted up to _SIG_HITS), used by
+    granular.corrections.
 
     J must equal c (every arriving particle hits once first); I / c is the mean energy gain per
     particle. The phase integral is split where the collision sequence changes (located by
@@ -662,11 +673,19 @@ def plate_flux_integrals(c, waveform, M=256, order=24):
     pc, pa, pb = (np.concatenate(v) for v in (pieces_c, pieces_a, pieces_b))
     nodes = pa[:, None] + (pb - pa)[:, None] * tau[None, :]
     wts = (pb - pa)[:, None] * dtau[None, :]
-    _, weight, gain, _ = _trajectories(wf, np.repeat(cs[pc], order), nodes.ravel())
+    _, weight, gain, sg = _trajectories(wf, np.repeat(cs[pc], order), nodes.ravel())
     weight, gain = weight.reshape(nodes.shape), gain.reshape(nodes.shape)
     np.add.at(I, pc, np.sum(wts * weight * gain, axis=1))
     np.add.at(J, pc, np.sum(wts * weight, axis=1))
-    return I, J
+    if not extra:
+        return I, J
+    cn = np.repeat(cs[pc], order).reshape(nodes.shape)
+    mom = cn + np.sqrt(np.maximum(cn * cn + 2.0 * gain, 0.0))        # c + w_final
+    nh = np.maximum(sg.reshape(nodes.shape) >> _SIG_HITS, 0)
+    P, H = np.zeros(nc), np.zeros(nc)
+    np.add.at(P, pc, np.sum(wts * weight * mom, axis=1))
+    np.add.at(H, pc, np.sum(wts * weight * nh, axis=1))
+    return I, J, P, H
 
 
 def eta_ballistic(y, waveform, **kw):
@@ -875,7 +894,37 @@ def _gamma_from_F(Fv, Lam0_over_F, drive, psi_model):
     return gm, float(psi(gm, drive, psi_model))
 
 
-def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
+def _model_args(model, qin_model, corrections):
+    """(qin_model, corrections or None) for model 'paper' | 'kinetic' | 'corrected' (granular.corrections)."""
+    from . import corrections as C
+    if model not in C.MODELS:
+        raise ParameterError("model", f"unknown model {model!r}; choose one of {C.MODELS}")
+    qin_factor(qin_model)
+    if model == "kinetic":
+        return "kinetic", None
+    if model == "paper":
+        if corrections:
+            raise ParameterError("corrections", "corrections need model='corrected'")
+        return qin_model, None
+    if qin_model != "paper":
+        raise ParameterError("qin_model", "model='corrected' sets the plate flux itself (correction kinetic_flux)")
+    return "paper", C.check_corrections(corrections)
+
+
+def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper", model="paper",
+          corrections=None):
+    """Solve eqs. (4), (5) for (T_xy, T_z). model: 'paper' (eqs. as printed; qin_model may be 'kinetic'),
+    'kinetic' (= qin_model 'kinetic'), 'corrected' (granular.corrections; ``corrections`` a subset of
+    CORRECTIONS, default all). Returns a TheoryResult."""
+    qm, cs = _model_args(model, qin_model, corrections)
+    if cs is None:
+        return _solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, qm)
+    from . import corrections as C
+    p = validate(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model)
+    return C.solve(*(p[k] for k in ("N", "r_p", "L", "e_p", "e_w")), drive, p["a"], p["f"], p["g"], psi_model, cs)
+
+
+def _solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):
     """Solve eqs. (4) Q_in = Q_pp + Q_w and (5) Q_in = Q_z for (T_xy, T_z).
 
     Reduction: eq. (5) gives T_z = K0 psi(gamma)/F(theta), K0 = 2 N g u^2 / (sqrt(pi)(1+e_p) C),
@@ -979,12 +1028,17 @@ _ATTRS = {
 KINETIC_NAMES = ("T_xy", "T_z", "theta", "Q_in")   # also written with qin_model='kinetic'
 
 
-def theory_grid(psi_model="exact", **lists):
+VARIANT_NAMES = ("T_xy", "T_z", "theta", "Q_in", "Q_pp", "Q_w", "Q_z")   # written as <name>_variant
+
+
+def theory_grid(psi_model="exact", models=("paper",), corrections=None, **lists):
     """Model predictions on the cartesian product of the given parameter lists (xarray.Dataset).
 
     Keyword lists: any of N, r_p, L, e_p, e_w, drive, f, a, g (scalars allowed); missing ones
     take the defaults of :class:`granular.params.Physics` when available. Every given parameter is
-    a dimension. Points without a solution get NaN and converged = 0."""
+    a dimension. Points without a solution get NaN and converged = 0. If ``models`` holds more than
+    'paper', <name>_variant variables (leading dimension ``variant``: paper, kinetic, corrected,
+    paper+c1, paper+c1+c2, ... in CORRECTIONS order) are added; ``corrections`` as in solve."""
     import itertools
     import xarray as xr
     defaults = {"N": 50, "r_p": 1.18e-3, "L": 2.265e-2, "e_p": 0.9, "e_w": 1.0, "drive": "sine",
@@ -1024,6 +1078,31 @@ def theory_grid(psi_model="exact", **lists):
         coords["N"] = coords["N"].astype(float)
     ds = xr.Dataset({k: (dims, v) for k, v in data.items()}, coords=coords)
     ds["converged"] = (dims, conv)
+    if [m for m in models if m != "paper"]:
+        from . import corrections as C
+        for m in models:
+            _model_args(m, "paper", corrections if m == "corrected" else None)
+        vnames = C.variant_names(corrections)
+        vd = {k: np.full((len(vnames),) + shape, np.nan) for k in VARIANT_NAMES}
+        vconv = np.zeros((len(vnames),) + shape, dtype=np.int8)
+        for idx in itertools.product(*(range(n) for n in shape)):
+            pt = dict(defaults)
+            pt.update({k: axes[k][i] for k, i in zip(dims, idx)})
+            for iv, vn in enumerate(vnames):
+                mod, cs = C.parse_variant(vn, corrections)
+                try:
+                    r = solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
+                except TheoryError:
+                    continue
+                for k in VARIANT_NAMES:
+                    vd[k][(iv,) + idx] = getattr(r, k)
+                vconv[(iv,) + idx] = int(r.converged)
+        for k in VARIANT_NAMES:
+            u, ln = _ATTRS[k]
+            ds[k + "_variant"] = (["variant"] + dims, vd[k], {"units": u, "long_name": ln + " (model variant)"})
+        ds["converged_variant"] = (["variant"] + dims, vconv, {"units": "1", "long_name": _ATTRS["converged"][1]})
+        ds = ds.assign_coords(variant=np.asarray(vnames, dtype=str))
+        ds.attrs["corrections"] = "; ".join(f"{k}: {v}" for k, v in C.CORRECTIONS.items())
     ep = np.asarray(axes.get("e_p", [defaults["e_p"]]), dtype=float)
     t11, _ = theta_elastic(ep)
     edim = ["e_p"] if "e_p" in dims else []
@@ -1102,3 +1181,16 @@ def mc_collision_fluxes(theta, e_p, n_samples, seed=0, T_z=1.0, chunk=1_000_000)
         rel = np.sqrt(cov[0, 0] / E[0] ** 2 + cov[1, 1] / E[1] ** 2 - 2 * cov[0, 1] / (E[0] * E[1]))
         out.update({"ratio_Qz_over_Qpp": r, "ratio_Qz_over_Qpp_err": abs(r) * rel})
     return out
+
+
+def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper",
+                model="paper", corrections=None):
+    """Model collision rates [s-1] and means per collision at given temperatures (dict: nu_plate,
+    dE_plate [J], dp_plate [kg m s-1], nu_wall, dE_wall [J], nu_pp; m = 1 kg), see granular.corrections."""
+    from . import corrections as C
+    qm, cs = _model_args(model, qin_model, corrections)
+    return C.ingredients(float(T_xy), float(T_z), N, r_p, L, e_p, e_w, drive, a, f, g, psi_model,
+                         cs if cs is not None else (), qin_model=qm)
+
+
+from .corrections import CORRECTIONS, MODELS  # noqa: E402,F401  (names -> one-line descriptions)

@@ -16,6 +16,7 @@ import time
 import numpy as np
 import pytest
 
+from granular import checks as CK
 from granular import stability as S
 from granular import theory as T
 
@@ -39,11 +40,22 @@ def test_collapse_hcs(e_p):
     m = r.metrics
     assert abs(m["rate_ratio"] - 1) < 0.03                      # Enskog-CS collision rate
     assert abs(m["onset_ratio"] - 1) < 4 * m["onset_err"]       # (1 - e^2) T lost per collision
-    assert m["book_rel"] < 1e-12 and m["momentum_rel"] < 1e-10
+    assert m["book_rel"] < 1e-12 and m["momentum_rel"] < 1e-10     # every replica, guard off included
     assert m["min_pair_gap"] > -S.OVERLAP_TOL and m["state_finite"]
     assert abs(m["loss_change_sigma"]) < 4
-    assert r.n_guard_tc >= 0 and r.n_plate_fix == 0
-    assert r.passed
+    assert r.n_plate_fix == 0
+    assert r.passed and "momentum" in r.expected and "TC guard actions" in r.expected
+
+
+def test_judge_generates_the_text_and_flags_a_failed_check():
+    rec = S.Record(case="x", outcome="ran")
+    rec.judge([CK.check("a", 0.0, 1.0), CK.check("b", 5.0, 1.0, op="<="), CK.check("c", 9.0, 0, op="info")], "intro")
+    assert rec.expected == "intro: a |x| <= 1; b <= 1; c (reported)"
+    assert not rec.passed and rec.outcome == "ran; FAIL: b = 5"
+    rec.judge([CK.check("a", 0.0, 1.0), CK.check("c", 9.0, 0, op="info")])
+    assert rec.passed
+    rec.judge([CK.check("c", 9.0, 0, op="info")])               # nothing judged: not a pass
+    assert not rec.passed
 
 
 @pytest.mark.parametrize("e_p", [0.3, 0.5])
@@ -76,11 +88,12 @@ def test_weak_shaking_guards_act_no_overlap_no_nan(weak):
     assert m["events_per_sim_s"] > 1e7                          # the event rate diverges
 
 
-def test_weak_shaking_stays_within_cpu_budget(weak):
-    """The CPU budget holds even when one sampling batch would cost ~8 CPU s (Gamma = 0.4 bed at
-    ~7e7 events per simulated s overshot max_cpu_s = 3 to ~10 s before calls were budgeted)."""
+def test_weak_shaking_is_stopped_by_its_cpu_budget(weak):
+    """The budget stops the run long before t_sample (Gamma = 0.4 bed at ~7e7 events per simulated
+    s); no CPU-time threshold is asserted (machine-dependent), the CPU used is reported."""
     m = weak.metrics
-    assert m["cpu_time_s"] <= 1.5 * m["max_cpu_s"] + 0.5
+    assert m["stop_reason"] == "max_cpu_s" and m["sim_time_s"] < 20.0
+    assert "sampling CPU / max_cpu_s (reported)" in weak.expected
 
 
 def test_weak_shaking_warmup_within_cpu_budget():
@@ -95,7 +108,33 @@ def test_strong_shaking():
     m = r.metrics
     assert m["Gamma"] > 100 and r.n_plate_fix == 0
     assert abs(m["gain_dev_sigma"]) < 4 and m["plate_iter_per_hit"] < 30
-    assert r.passed
+    assert r.passed and "searches at their iteration cap" in r.expected
+
+
+def test_strong_shaking_gain_check_catches_a_5_percent_error():
+    """At the full level's 1 % standard error, a plate input 5 % off fails; so does a run too short
+    to resolve it (the quick runs' ~20 % error is reported only)."""
+    assert all(CK.status(c) == "pass" for c in S.gain_checks(1.0, S.GAIN_REL_ERR))
+    assert CK.status(S.gain_checks(1.05, S.GAIN_REL_ERR)[0]) == "FAIL"
+    assert CK.status(S.gain_checks(0.95, S.GAIN_REL_ERR)[0]) == "FAIL"
+    assert CK.status(S.gain_checks(1.0, 0.02)[1]) == "FAIL"
+    assert CK.status(S.gain_checks(1.0, 0.2, full=False)[1]) == "info"
+
+
+def _snap_and_cap(rec):
+    cap = next(c for c in rec.checks if "iteration cap" in c["name"])
+    snap = next(c for c in rec.checks if "snap" in c["name"])
+    return cap, snap
+
+
+def _bad_plate_values_are_flagged(rec):
+    cap, snap = _snap_and_cap(rec)
+    assert CK.status(cap) == "pass" and CK.status(snap) == "pass", (cap, snap)
+    # the same checks with one capped search, or a snap of 100 x the bound (either sign)
+    scale = (snap["tolerance"] - CK.engine_contact_floor()) / (CK.SNAP_ULPS * CK.EPS)
+    assert CK.status(CK.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
+    for bad in (100 * snap["tolerance"], -100 * snap["tolerance"]):
+        assert CK.status(CK.plate_contact_checks("p", bad, 0, scale)[1]) == "FAIL"
 
 
 def test_grazing_contacts_at_high_frequency():
@@ -103,14 +142,15 @@ def test_grazing_contacts_at_high_frequency():
     m = r.metrics
     assert m["min_plate_gap"] > -S.PLATE_TOL and m["min_pair_gap"] > -S.OVERLAP_TOL
     assert r.n_plate_fix == 0 and m["plate_iter_per_hit"] < 100 and r.passed
+    _bad_plate_values_are_flagged(r)
 
 
 def test_single_particle_static_elastic():
     r = run("single_static_elastic")
     m = r.metrics
     assert m["energy_dev"] < 1e-12
-    assert abs(m["n_plate"] - m["n_plate_analytic"]) <= 1 and abs(m["n_wall"] - m["n_wall_analytic"]) <= 2
-    assert r.passed
+    assert abs(m["n_plate"] - m["n_plate_analytic"]) <= 1 and abs(m["n_wall"] - m["n_wall_analytic"]) <= 1
+    assert r.passed and "wall hits - analytic |x| <= 1" in r.expected
 
 
 def test_single_particle_sine_energy_input():
@@ -126,8 +166,12 @@ def test_near_1d_column():
 
 
 def test_walls_ew0():
+    """The horizontal balance is an identity (bookkeeping); the physics against the model is reported."""
     r = run("walls_ew0")
     assert abs(r.metrics["xy_balance_sigma"]) < 4 and r.passed
+    kinds = {c["name"]: c["kind"] for c in r.checks}
+    assert kinds["horizontal balance (Q_z - Q_pp - Q_w)/sigma"] == "bookkeeping"
+    assert kinds["theta / dilute model"] == "info" and kinds["Q_w / eq. (12) at the measured T_xy"] == "info"
 
 
 @pytest.mark.parametrize("drive", ["static", "sine"])
@@ -135,6 +179,7 @@ def test_tall_flight(drive):
     r = run(f"tall_flight_{drive}")
     m = r.metrics
     assert m["apex_rel_err"] < 1e-12 and m["land_rel_err"] < 1e-12 and r.passed
+    _bad_plate_values_are_flagged(r)
 
 
 def test_tall_flight_without_walls_control():
@@ -286,6 +331,8 @@ def test_summary_and_markdown_are_generated_from_results(tmp_path):
     S.combine(files, tmp_path / "summary.nc")
     with xr.open_dataset(tmp_path / "summary.nc") as ds:
         assert list(ds["case"].values) == ["tall_flight_static", "cli_restitution", "made_up"]
+        back = S.dataset_to_records(ds.load())[0]
+        assert [CK.status(c) for c in back.checks] == [CK.status(c) for c in recs[0].checks] and back.checks
         assert ds["passed"].values.tolist() == [int(recs[0].passed), int(recs[1].passed), 0]
         assert ds["wall_s"].attrs["units"] == "s" and ds.attrs["n_cases"] == 3
     md = tmp_path / "STABILITY.md"

@@ -173,17 +173,25 @@ EPS = float(np.finfo(float).eps)
 SNAP_ULPS = 16.0     # a few roundings of the largest term of z(t) - r_p - z_plate(t)
 
 
-def snap_bound(scale):
-    """Round-off bound [m] of the snap distance at a plate event: SNAP_ULPS ulps of ``scale``, the
-    largest term that enters the contact height (e.g. z0, v s or g s^2/2 of the flight, r_p + a)."""
-    return SNAP_ULPS * EPS * float(scale)
+def snap_bound(scale, floor=0.0):
+    """Bound [m] of the snap distance at a plate event: SNAP_ULPS ulps of ``scale``, the largest
+    term that enters the contact height (e.g. z0, v s or g s^2/2 of the flight, a w t), plus
+    ``floor``, the gap the engine accepts as a contact (its H_TOL for the sine plate)."""
+    return float(floor) + SNAP_ULPS * EPS * float(scale)
 
 
-def plate_contact_checks(label, snap_max, n_cap, scale):
+def engine_contact_floor():
+    """The engine's sine-plate contact criterion [m] (a gap below it is a contact), 0 if none."""
+    from . import engine as E
+    return float(getattr(E, "H_TOL", 0.0))
+
+
+def plate_contact_checks(label, snap_max, n_cap, scale, floor=None):
     """The sine-plate search never at its iteration cap, and the largest snap onto the plate (either
     sign) of round-off size. ``None`` (an engine that does not record them) gives FAIL rows,
     so a missing counter can never read as a pass."""
-    bound = snap_bound(scale)
+    floor = engine_contact_floor() if floor is None else floor
+    bound = snap_bound(scale, floor)
     cap = math.nan if n_cap is None else float(n_cap)
     snap = math.nan if snap_max is None else abs(float(snap_max))
     note = "" if n_cap is not None and snap_max is not None else "not recorded by this engine"
@@ -191,7 +199,7 @@ def plate_contact_checks(label, snap_max, n_cap, scale):
                   kind="bookkeeping", note=note),
             check(f"{label}: largest snap onto the plate |plate_snap_max|", snap, bound, op="<=", unit="m",
                   kind="bookkeeping",
-                  note=f"bound {SNAP_ULPS:g} eps x {float(scale):.3g} m = {bound:.2g} m" + (f"; {note}" if note else ""))]
+                  note=f"bound {floor:.2g} m (contact criterion) + {SNAP_ULPS:g} eps x {float(scale):.3g} m = {bound:.2g} m" + (f"; {note}" if note else ""))]
 
 
 def engine_plate_health(st):

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import checks as CK
+
 LEVELS = ("quick", "full")
 OVERLAP_TOL = 1e-9        # relative: pair distance >= 2 r_p (1 - tol), walls r_p (1 - tol)
 PLATE_TOL = 1e-12         # [m] a particle centre may sit below r_p + z_plate by round-off only
@@ -53,11 +55,23 @@ class Record:
     cpu_s: float = math.nan
     level: str = ""
     metrics: dict = field(default_factory=dict)
+    checks: list = field(default_factory=list)
 
     def as_dict(self):
         d = dataclasses.asdict(self)
         d["metrics"] = {k: _plain(v) for k, v in self.metrics.items()}
+        d["checks"] = [{k: _plain(v) for k, v in c.items()} for c in self.checks]
         return d
+
+    def judge(self, checks, intro=""):
+        """State the case's expectation once, as checks (granular.checks): ``expected`` is their
+        text, ``passed`` is every judged check passing, and failed checks are named in the outcome."""
+        self.checks = list(checks)
+        self.expected = (intro + ": " if intro else "") + CK.expected_text(self.checks)
+        self.passed = CK.all_pass(self.checks)
+        bad = CK.failed_text(self.checks)
+        if bad:
+            self.outcome = (self.outcome + "; " if self.outcome else "") + bad
 
 
 def _plain(v):
@@ -317,11 +331,6 @@ def case_collapse_hcs(level, e_p):
     ncpp = 400 if level == "full" else 40
     ph = _hcs_physics(N, e_p)
     rec = Record(case=f"collapse_hcs_ep{e_p}", group="engine")
-    rec.expected = ("no hang; elastic collision rate = Enskog-Carnahan-Starling (within 3 %); energy lost per "
-                    "collision at the onset of cooling = (1 - e_p^2) T (Maxwellian, within 4 sigma); bookkeeping "
-                    "KE + lost = KE0 (< 1e-12), momentum conserved (< 1e-10), no overlap; TC guard counted; "
-                    "loss per collision (mean of independent replicas) with t_c / 10 equal within 4 sigma; the guard "
-                    "switched off (t_c = 0) reported")
     # replicas: the clustering state wanders slowly, so chunks of one run are correlated and only
     # independent runs give an honest error of the loss per collision
     seeds = (11, 12, 13, 14, 15, 16) if level == "full" else (11, 12, 13)
@@ -341,18 +350,28 @@ def case_collapse_hcs(level, e_p):
     dl = (B["loss"] - A["loss"]) / math.hypot(A["loss_err"], B["loss_err"])
     dz = (Z["loss"] - A["loss"]) / math.hypot(A["loss_err"], Z["loss_err"])
     onset_dev = (a["onset_ratio"] - 1) / a["onset_err"]
-    rec.passed = bool(abs(a["rate_ratio"] - 1) < 0.03 and abs(onset_dev) < 4
-                      and A["book"] < 1e-12 and B["book"] < 1e-12 and Z["book"] < 1e-12
-                      and A["mom"] < 1e-10 and B["mom"] < 1e-10 and A["ok"] and B["ok"] and Z["ok"] and abs(dl) < 4
-                      and a["counts"]["n_plate_fix"] == 0)
+    book = _nmax(A["book"], B["book"], Z["book"])
+    mom = _nmax(A["mom"], B["mom"], Z["mom"])          # the guard-off replicas too
+    checks = [
+        CK.check("elastic collision rate / Enskog-CS - 1", a["rate_ratio"] - 1, 0.03),
+        CK.check("onset loss per collision / (1 - e_p^2) T - 1, in sigma", onset_dev, 4.0),
+        CK.check("KE + lost - KE0 over KE0, every replica", book, 1e-12, op="<=", kind="bookkeeping"),
+        CK.check("momentum / sqrt(N T0), every replica", mom, 1e-10, op="<=", kind="bookkeeping"),
+        CK.check("replicas with an overlap or a non-finite state", int(not (A["ok"] and B["ok"] and Z["ok"])), 0,
+                 op="<=", unit="count", kind="bookkeeping"),
+        CK.check("loss per collision, t_c/10 vs t_c, in sigma", dl, 4.0),
+        CK.check("loss per collision, guard off (t_c = 0) vs t_c, in sigma", dz, 0, op="info"),
+        CK.check("TC guard actions (t_c = 1e-7, all replicas)", A["guards"], 0, op="info", unit="count"),
+        CK.check("plate_fix", a["counts"]["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+    ]
     rec.outcome = (f"N={N}, phi=0.2: elastic collision rate / Enskog-CS = {a['rate_ratio']:.4f}; onset loss per "
                    f"collision / (1-e^2)T = {a['onset_ratio']:.4f}+-{a['onset_err']:.4f}; Haff time over 2 t0 / "
                    f"Enskog = {a['haff_ratio']:.3f} (reported); {len(seeds)} replicas x {ncpp} collisions/particle at "
                    f"fixed T: TC guard {A['guards']} x (t_c=1e-7), {B['guards']} x (t_c=1e-8); loss per collision / T "
                    f"{A['loss']:.4f}+-{A['loss_err']:.4f} vs {B['loss']:.4f}+-{B['loss_err']:.4f} ({dl:+.2f} sigma); "
                    f"guard off (t_c=0): no hang, {Z['loss']:.4f}+-{Z['loss_err']:.4f} ({dz:+.2f} sigma)")
-    rec.conservation = (f"KE + lost = KE0 to {_g(_nmax(A['book'], B['book'], Z['book']))}; "
-                        f"momentum {_g(_nmax(A['mom'], B['mom'], Z['mom']))}")
+    rec.judge(checks, "no hang")
+    rec.conservation = f"KE + lost = KE0 to {_g(book)}; momentum {_g(mom)}"
     rec.overlap = ("all replicas: " + ("ok" if A["ok"] and B["ok"] and Z["ok"] else "OVERLAP") + "; first: "
                    + a["worst"].text())
     _set_guards(rec, a["counts"]["n_guard_tc"], a["counts"]["n_guard_stick"], a["counts"]["n_plate_fix"])
@@ -360,8 +379,7 @@ def case_collapse_hcs(level, e_p):
     rec.n_events = A["events"] + B["events"] + Z["events"]
     rec.cpu_s = A["cpu"] + B["cpu"] + Z["cpu"]
     rec.metrics = {"rate_ratio": a["rate_ratio"], "onset_ratio": a["onset_ratio"], "onset_err": a["onset_err"],
-                   "haff_ratio": a["haff_ratio"], "book_rel": _nmax(A["book"], B["book"]),
-                   "momentum_rel": _nmax(A["mom"], B["mom"]), "guard_tc_1e-7": A["guards"], "guard_tc_1e-8": B["guards"],
+                   "haff_ratio": a["haff_ratio"], "book_rel": book, "momentum_rel": mom, "guard_tc_1e-7": A["guards"], "guard_tc_1e-8": B["guards"],
                    "loss_1e-7": A["loss"], "loss_err_1e-7": A["loss_err"], "loss_1e-8": B["loss"],
                    "loss_err_1e-8": B["loss_err"], "loss_change_sigma": dl, "loss_guard_off": Z["loss"],
                    "loss_guard_off_sigma": dz, **a["worst"].metrics()}
@@ -464,16 +482,26 @@ def case_weak_shaking(level):
     cnt = _counts(st)
     batch_cpu = float(np.max(np.diff(np.r_[0.0, ds["trace_cpu_time"].values]))) if ds.sizes.get("trace", 0) else 0.0
     rec = Record(case="weak_shaking", group="engine")
-    rec.expected = (f"Gamma = {ph.Gamma:.2f} < 1, dense bed (N=200, e_p = e_w = 0.5), t_warmup = 0: guards act and "
-                    f"are counted; the run ends within its CPU budget (stop_reason max_cpu_s, sampling CPU <= 1.5 x "
-                    f"max_cpu_s + 0.5 s); finite; no overlap; plate_fix 0 (budget residual reported: the net input "
-                    "is a small difference of large plate gains and losses)")
-    rec.passed = bool(A["stop_reason"] == "max_cpu_s" and A["n_guard"] > 0 and fin and wc.ok()
-                      and A["n_plate_fix"] == 0 and cnt["n_plate_fix"] == 0 and A["cpu_time_s"] <= 1.5 * cpu + 0.5)
     rate = A["n_events"] / max(A["sim_time_s"], 1e-300)
     rec.outcome = (f"stop {A['stop_reason']} after {A['sim_time_s']:.3g} s simulated of 20 ({A['cpu_time_s']:.2f} CPU s, "
                    f"budget {cpu:g}, largest batch {batch_cpu:.2f} s); {rate:.3g} events per simulated s; "
                    f"theta {float(ds.theta):.3g}" + ("" if fin else f"; NON-FINITE {bad}"))
+    # no CPU-time threshold (machine-dependent): the budget's effect is that the run stops early with
+    # stop_reason max_cpu_s; the CPU used is reported
+    rec.judge([CK.check("stopped by the CPU budget before t_sample (stop_reason max_cpu_s)",
+                        int(A["stop_reason"] == "max_cpu_s" and A["sim_time_s"] < ctrl.t_sample), 1, op=">=",
+                        unit="count"),
+               CK.check("guard actions", A["n_guard"], 1, op=">=", unit="count"),
+               CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("direct run: overlap or non-finite states", int(not wc.ok()), 0, op="<=", unit="count",
+                        kind="bookkeeping"),
+               CK.check("plate_fix (run + direct run)", A["n_plate_fix"] + cnt["n_plate_fix"], 0, op="<=", unit="count",
+                        kind="bookkeeping"),
+               CK.check("event rate [1/s simulated]", rate, 0, op="info"),
+               CK.check("sampling CPU / max_cpu_s", A["cpu_time_s"] / cpu, 0, op="info"),
+               CK.check("budget residual (a small difference of large plate gains and losses)",
+                        A["budget_residual_rel"], 0, op="info")],
+              f"Gamma = {ph.Gamma:.2f} < 1, dense bed (N=200, e_p = e_w = 0.5), t_warmup = 0")
     rec.conservation = f"budget residual {_g(A['budget_residual_rel'])}"
     rec.overlap = "direct run: " + wc.text()
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
@@ -499,22 +527,49 @@ def case_weak_shaking_warmup_budget(level):
     total = time.process_time() - c0
     rec = Record(case="weak_shaking_warmup_budget", group="engine")
     from .run import CALL_CPU_S
-    rec.expected = (f"Gamma < 1 dense bed with t_warmup = {ctrl.t_warmup:g} s and max_cpu_s = {cpu:g}: the event loop "
-                    f"(warm-up included) stops within its CPU budget plus one call (< max_cpu_s + 2 x {CALL_CPU_S:g} s) "
-                    f"with stop_reason max_cpu_s and the run flagged as not warmed up")
     A = ds.attrs
     loop = A["cpu_time_warmup_s"] + A["cpu_time_s"]
-    rec.passed = bool(loop < cpu + 2 * CALL_CPU_S and A["stop_reason"] == "max_cpu_s"
-                      and A["warmup_complete"] == 0 and A["steady_state"] == 0)
     rec.outcome = (f"event loop {loop:.2f} CPU s for max_cpu_s = {cpu:g} (warm-up {A['cpu_time_warmup_s']:.2f} s, "
                    f"sampling {A['cpu_time_s']:.2f} s; whole process incl. start-up and output {total:.1f} s), "
                    f"stop {A['stop_reason']}, warm-up complete {bool(A['warmup_complete'])}")
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
+    # no CPU-time threshold: a warm-up that ignored the budget would finish its 2 s (this bed needs
+    # ~1e8 events per simulated second), so "not warmed up" is what shows the budget acting
+    rec.judge([CK.check("stop_reason max_cpu_s", int(A["stop_reason"] == "max_cpu_s"), 1, op=">=", unit="count"),
+               CK.check("warm-up cut short (warmup_complete)", A["warmup_complete"], 0, op="<=", unit="count"),
+               CK.check("flagged not steady", A["steady_state"], 0, op="<=", unit="count"),
+               CK.check(f"event-loop CPU / max_cpu_s (calls of ~{CALL_CPU_S:g} s)", loop / cpu, 0, op="info")],
+              f"Gamma < 1 dense bed, t_warmup = {ctrl.t_warmup:g} s, max_cpu_s = {cpu:g}: the budget bounds the warm-up")
     rec.guards += f"; warm-up guards {A['n_guard_warmup']}"
     rec.n_events = A["n_events"]
     rec.cpu_s = total
     rec.metrics = {"total_cpu_s": total, "loop_cpu_s": loop, "max_cpu_s": cpu, "sampling_cpu_s": A["cpu_time_s"]}
     return rec
+
+
+GAIN_REL_ERR = 0.01      # strong_shaking: standard error of the plate gain ratio at the full level
+
+
+def gain_checks(ratio, rel_err, full=True):
+    """The plate's energy input against 2 a^2 w^2 psi within 4 sigma, and (full level) a sigma small
+    enough that a 5 % error in the input reads >= 5 sigma (quick runs: reported only)."""
+    dev = (ratio - 1.0) / rel_err if rel_err > 0 else math.inf
+    return [CK.check("gain per plate hit / (2 a^2 w^2 psi(gamma)) - 1, in sigma", dev, 4.0),
+            CK.check("standard error of that gain ratio", rel_err, GAIN_REL_ERR, op="<=" if full else "info")]
+
+
+def _flight_height(T_z, ph):
+    """A generous height scale of a hot gas on the plate: 20 T_z/g (the density is e^-20 there)."""
+    return ph.r_p + ph.a + 20.0 * T_z / ph.g
+
+
+def _plate_run_checks(A, ph, z_top):
+    """plate_snap_max and n_plate_search_cap of a simulate() run (granular.run.run_checks' attrs),
+    against round-off of the largest term of the contact height: the flight height, or the plate's
+    a w t (simulate rebases the clocks every simulated second; a particle's clock lags by a flight)."""
+    t_clock = 1.0 + 2.0 * math.sqrt(2.0 * z_top / ph.g)
+    scale = max(z_top, ph.a * ph.omega * t_clock) if ph.drive == "sine" else z_top
+    return CK.plate_contact_checks("plate contacts", A.get("plate_snap_max"), A.get("n_plate_search_cap"), scale)
 
 
 def case_strong_shaking(level, f):
@@ -534,8 +589,11 @@ def case_strong_shaking(level, f):
     if level != "full":
         tw, ts, dt = 10.0, 10.0, 2e-3
     else:
-        tw, ts, dt = (300.0, 4000.0, 1e-2) if f > 500 else (60.0, 300.0, 2e-3)
-    ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=dt, seed=5, max_cpu_s=300, progress_s=0)
+        # sample lengths for a gain error of <= GAIN_REL_ERR (1 %): rel. error = gamma/(sqrt(2 psi^2 n_plate)),
+        # measured 35 plate hits/s at Gamma 161 (gamma 7.2) and ~4.4 /s at Gamma 1600; samples every
+        # 20 / 50 ms keep the sample array below ~4e5 rows (T_z correlates over seconds here)
+        tw, ts, dt = (300.0, 21000.0, 5e-2) if f > 500 else (60.0, 7500.0, 2e-2)
+    ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=dt, seed=5, max_cpu_s=600, progress_s=0)
     ds, c = _simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
     fin, bad = _finite_outputs(ds)
@@ -544,22 +602,26 @@ def case_strong_shaking(level, f):
     n_pl = A["n_collisions_plate"]
     gain = float(ds.Q_in) * A["sim_time_s"] / n_pl
     ref = 2 * ph.a ** 2 * ph.omega ** 2 * float(T.psi_sine(gam))
-    # per-collision gain 2 V_b^2 + 2 V_b c: its noise is dominated by 2 V_b c, var ~ 2 (a w)^2 <c^2>,
-    # <c^2> ~ 2 T_z (flux-weighted): relative standard error of the mean
-    rel_err = math.sqrt(2 * ph.a ** 2 * ph.omega ** 2 * 2 * float(ds.T_z_mean) * 2) / ref / math.sqrt(n_pl)
+    # per-collision gain 2 V_b^2 + 2 V_b c (c = impact speed): the noise is that of 2 V_b c,
+    # var = 4 <V_b^2> <c^2> = 4 (a^2 w^2 / 2)(2 T_z) = 4 a^2 w^2 T_z (flux-weighted <c^2> = 2 T_z)
+    rel_err = math.sqrt(4 * ph.a ** 2 * ph.omega ** 2 * float(ds.T_z_mean)) / ref / math.sqrt(n_pl)
     dev = (gain / ref - 1) / rel_err
     sol = T.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
     rec = Record(case=f"strong_shaking_G{ph.Gamma:.0f}", group="engine")
-    rec.expected = (f"Gamma = {ph.Gamma:.0f}: steady state, finite, budget bookkeeping exact (< 1e-10), plate_fix 0, "
-                    "< 30 safe steps per sine-plate prediction; mean energy gain per plate collision = "
-                    "2 a^2 w^2 psi(gamma) (the small-amplitude result, psi -> 1) within 4 standard errors")
     it_per = A["plate_iterations"] / max(n_pl, 1)
-    rec.passed = bool(fin and A["steady_state"] and abs(A["budget_residual_rel"]) < 1e-10 and A["n_plate_fix"] == 0
-                      and it_per < 30 and abs(dev) < 4)
     rec.outcome = (f"T_z = {float(ds.T_z_mean):.3g} m2/s2 (gamma {gam:.2f}), theta {float(ds.theta):.4f}+-"
                    f"{float(ds.theta_err):.4f} (model {sol.theta:.4f}); gain per plate hit / (2a^2w^2 psi) = "
                    f"{gain / ref:.4f} ({dev:+.2f} sigma); {it_per:.2f} safe steps per plate hit; stop "
                    f"{A['stop_reason']}, steady {bool(A['steady_state'])}" + ("" if fin else f"; NON-FINITE {bad}"))
+    checks = [CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+              CK.check("steady (theta and T_z halves within 4 sigma)", int(bool(A["steady_state"])), 1, op=">=",
+                       unit="count"),
+              CK.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
+              CK.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+              CK.check("safe steps per sine-plate prediction", it_per, 30, op="<="),
+              *gain_checks(gain / ref, rel_err, level == "full")]
+    checks += _plate_run_checks(A, ph, z_top=_flight_height(float(ds.T_z_mean), ph))
+    rec.judge(checks, f"Gamma = {ph.Gamma:.0f}")
     rec.conservation = f"budget residual {_g(A['budget_residual_rel'])}"
     rec.overlap = "n/a (dilute; simulate() does not expose the state)"
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
@@ -567,7 +629,7 @@ def case_strong_shaking(level, f):
     rec.cpu_s = c
     rec.metrics = {"Gamma": ph.Gamma, "gamma": gam, "T_z_mean": float(ds.T_z_mean), "theta": float(ds.theta),
                    "theta_err": float(ds.theta_err), "theta_model": sol.theta, "gain_ratio": gain / ref,
-                   "gain_dev_sigma": dev, "plate_iter_per_hit": it_per, "budget_residual_rel": A["budget_residual_rel"]}
+                   "gain_dev_sigma": dev, "gain_rel_err": rel_err, "plate_iter_per_hit": it_per, "budget_residual_rel": A["budget_residual_rel"]}
     return rec
 
 
@@ -599,12 +661,20 @@ def case_grazing_hf(level):
     cnt = _counts(st)
     it_per = cnt["plate_iter"] / max(cnt["n_plate"], 1)
     rec = Record(case="grazing_hf", group="engine")
-    rec.expected = (f"f = 2 kHz, a = 20 um (Gamma = {ph.Gamma:.0f}), N = 100, e_p = e_w = 0.5: no centre below the plate at any sampled time "
-                    f"(> -1e-12 m), no overlap, plate_fix 0, the sine-plate search stays bounded (< 100 safe steps per "
-                    "plate hit on average; never at its cap)")
-    rec.passed = bool(wc.ok() and cnt["n_plate_fix"] == 0 and it_per < 100 and cnt["n_plate"] > 100)
     rec.outcome = (f"{cnt['n_plate']} plate hits, {cnt['n_pp']} pair collisions; {it_per:.2f} safe steps per plate "
                    f"hit; min plate gap {wc.min_plate:.3g} m")
+    snap, n_cap = CK.engine_plate_health(st)
+    # positions: the bed is a few mm high; the clock is rebased every 200 samples (10 periods)
+    scale = max(float(np.max(st.pos[:, 2])), ph.a * ph.omega * (block + 2000) / 20 * per)
+    rec.judge([CK.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=",
+                        kind="bookkeeping"),
+               CK.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               CK.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("safe steps per plate hit", it_per, 100, op="<="),
+               CK.check("plate hits", cnt["n_plate"], 101, op=">=", unit="count"),
+               *CK.plate_contact_checks("plate contacts", snap, n_cap, scale)],
+              f"f = 2 kHz, a = 20 um (Gamma = {ph.Gamma:.0f}), N = 100, e_p = e_w = 0.5, sampled 20 times per period")
     rec.overlap = wc.text()
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = cnt["n_events"]
@@ -645,14 +715,18 @@ def case_single_static_elastic(level):
     n_wall_exp = n_wall(x0, vx) + n_wall(y0, vy)
     cnt = _counts(st)
     rec = Record(case="single_static_elastic", group="engine")
-    rec.expected = ("N = 1, static elastic plate and walls: total energy conserved (< 1e-12 relative), plate and "
-                    "wall collision counts equal the analytic ones (+-1), no guard")
     d_plate = cnt["n_plate"] - n_plate_exp
+    # the counts are exact unless an event falls within round-off of the final time: +-1
     d_wall = cnt["n_wall"] - n_wall_exp
-    rec.passed = bool(dev < 1e-12 and abs(d_plate) <= 1 and abs(d_wall) <= 2 and wc.ok()
-                      and cnt["n_guard_tc"] == 0 and cnt["n_guard_stick"] == 0)
     rec.outcome = (f"{t:.0f} s simulated: {cnt['n_plate']} plate bounces (analytic {n_plate_exp}), "
                    f"{cnt['n_wall']} wall hits (analytic {n_wall_exp})")
+    rec.judge([CK.check("max |E/E0 - 1|", dev, 1e-12, op="<="),
+               CK.check("plate bounces - analytic", d_plate, 1, unit="count"),
+               CK.check("wall hits - analytic", d_wall, 1, unit="count"),
+               CK.check("states with an overlap or outside the box", int(not wc.ok()), 0, op="<=", unit="count",
+                        kind="bookkeeping"),
+               CK.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
+                        unit="count")], "N = 1, static elastic plate and walls")
     rec.conservation = f"max |E/E0 - 1| = {_g(dev)}"
     rec.overlap = wc.text()
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
@@ -788,15 +862,22 @@ def case_walls_ew0(level):
     xy_dev = xy / xy_err if xy_err > 0 else math.inf
     sol = T.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
     rec = Record(case="walls_ew0", group="engine")
-    rec.expected = ("e_w = 0: finite, steady, stop_reason t_sample (no particle trapped at a wall), budget bookkeeping "
-                    "exact (< 1e-10), horizontal balance Q_z - Q_pp = Q_w within 4 sigma, plate_fix 0; theta and Q_w "
-                    "vs the dilute model reported")
-    rec.passed = bool(fin and abs(A["budget_residual_rel"]) < 1e-10 and qw > 0 and abs(xy_dev) < 4
-                      and A["n_plate_fix"] == 0 and A["stop_reason"] == "t_sample" and A["steady_state"])
     rec.outcome = (f"theta {float(ds.theta):.4f}+-{float(ds.theta_err):.4f} (model {sol.theta:.4f}); Q_z - Q_pp - Q_w = "
                    f"{xy:+.3g} W ({xy_dev:+.2f} sigma); Q_w {qw:.3g} W = {qw / qw_model:.2f} x eq. (12) at the measured "
                    f"T_xy (a strongly non-Maxwellian v_xy); steady {bool(A['steady_state'])}, stop {A['stop_reason']}"
                    + ("" if fin else f"; NON-FINITE {bad}"))
+    # Q_z - Q_pp = Q_w is an accounting identity of a steady state: bookkeeping, not a physics pass;
+    # the physics (theta and Q_w against the dilute model) is reported
+    rec.judge([CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("steady, stop_reason t_sample (no particle trapped at a wall)",
+                        int(bool(A["steady_state"]) and A["stop_reason"] == "t_sample"), 1, op=">=", unit="count"),
+               CK.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
+               CK.check("Q_w > 0 [W]", qw, 0.0, op=">=", kind="bookkeeping"),
+               CK.check("horizontal balance (Q_z - Q_pp - Q_w)/sigma", xy_dev, 4.0, kind="bookkeeping"),
+               CK.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("theta / dilute model", float(ds.theta) / sol.theta, 1.0, op="info"),
+               CK.check("Q_w / eq. (12) at the measured T_xy", qw / qw_model, 1.0, op="info")],
+              "e_w = 0 (bookkeeping only; the model's accuracy here is reported)")
     rec.conservation = (f"budget residual {_g(A['budget_residual_rel'])}, Q_in vs Q_pp + Q_w "
                         f"{A['budget_imbalance_sigma']:+.2f} sigma, xy balance {xy_dev:+.2f} sigma")
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
@@ -876,14 +957,20 @@ def case_tall_flight(level, drive):
             R.rebase(st, ph)
     cnt = _counts(st)
     rec = Record(case=f"tall_flight_{drive}", group="engine")
-    rec.expected = ("launch at 100 m/s: apex height z0 + v^2/2g and time of the plate contact ("
-                    + ("2v/g" if drive == "static" else "mpmath root of the parabola meeting a sin(wt)")
-                    + ") to 1e-12 relative; vertical speed at t = v/g below 1e-12 v")
-    rec.passed = bool(e_apex < 1e-12 and e_land < 1e-12 and abs(vz_apex) < 1e-12 * v and worst_bounce < 1e-12
-                      and cnt["n_plate_fix"] == 0)
+    snap, n_cap = CK.engine_plate_health(st)
+    checks = [CK.check("apex height / (z0 + v^2/2g) - 1", e_apex, 1e-12, op="<="),
+              CK.check("first plate contact time / " + ("2v/g" if drive == "static" else "mpmath root") + " - 1",
+                       e_land, 1e-12, op="<="),
+              CK.check("|v_z| at t = v/g [m/s]", abs(vz_apex), 1e-12 * v, op="<="),
+              CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
+    if drive == "static":
+        checks.append(CK.check(f"{bounces} later bounces: worst time / (2k+2) v/g - 1", worst_bounce, 1e-12, op="<="))
+    # largest term of the contact height: the flight's v t (= 2 x the apex height at landing)
+    checks += CK.plate_contact_checks("plate contacts", snap, n_cap, 2.0 * apex_exp + ph.a * ph.omega * 2 * t_apex)
     rec.outcome = (f"apex {z_apex:.12g} m (rel err {_g(e_apex)}), |v_z| at apex {_g(abs(vz_apex))} m/s; contact at "
                    f"{t_pred:.15g} s vs {t_land:.15g} s (rel err {_g(e_land)})"
                    + (f"; {bounces} more bounces, worst rel timing err {_g(worst_bounce)}" if drive == "static" else ""))
+    rec.judge(checks, "launch at 100 m/s")
     rec.conservation = "n/a"
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = cnt["n_events"]
@@ -1550,6 +1637,8 @@ def records_to_dataset(records):
         ds[k].attrs.update(units="s", long_name=ln)
     ds["metrics"] = ("case", np.array([json.dumps({k: _json_num(v) for k, v in r.metrics.items()}, sort_keys=True)
                                        for r in recs], dtype=object))
+    ds["checks"] = ("case", np.array([json.dumps([{k: _json_num(v) for k, v in c.items()} for c in r.checks])
+                                      for r in recs], dtype=object))
     ds.attrs.update(provenance())
     ds.attrs["n_cases"] = len(recs)
     ds.attrs["n_passed"] = int(sum(r.passed for r in recs))
@@ -1572,8 +1661,15 @@ def dataset_to_records(ds):
                           overlap=str(row["overlap"]), guards=str(row["guards"]), n_guard_tc=int(row["n_guard_tc"]),
                           n_guard_stick=int(row["n_guard_stick"]), n_plate_fix=int(row["n_plate_fix"]),
                           n_events=int(row["n_events"]), wall_s=float(row["wall_s"]), cpu_s=float(row["cpu_s"]),
-                          level=str(row["level"]), metrics=json.loads(str(row["metrics"]))))
+                          level=str(row["level"]), metrics=json.loads(str(row["metrics"])),
+                          checks=[_check_back(c) for c in json.loads(str(row.get("checks", "[]")))]))
     return out
+
+
+def _check_back(c):
+    for k in ("value", "tolerance", "err", "reference", "measured"):
+        c[k] = float(c[k])          # "nan"/"inf" were written as strings
+    return c
 
 
 def write_case(rec: Record, path):

@@ -37,7 +37,10 @@ if not workflow.overwrite_configfiles:
     configfile: "config.yaml"
 
 
-validate(config, "scripts/schemas/config.schema.yaml")
+try:
+    validate(config, "scripts/schemas/config.schema.yaml")
+except WorkflowError:  # one line naming the key, instead of Snakemake's dump of the whole schema
+    raise WorkflowError(wf.schema_error(config, Path(workflow.basedir) / "scripts/schemas/config.schema.yaml"))
 
 RESULTS = config.get("paths", {}).get("results", "results")
 FIGURES = config.get("paths", {}).get("figures", "paper_figures")
@@ -68,6 +71,12 @@ FIGURE_SCENES = {  # which scenes each figure plots; a figure is built if all it
     "fig5": ["fig3", "fig4"],
 }
 FIGS = [fig for fig, need in FIGURE_SCENES.items() if all(s in PLAN.scenes for s in need)]
+MISSING_SCENES = {fig: [s for s in need if s not in PLAN.scenes] for fig, need in FIGURE_SCENES.items()
+                  if fig not in FIGS}
+for _fig, _missing in MISSING_SCENES.items():
+    _stale = [p for p in (f"{FIGURES}/{_fig}.png", f"{FIGURES}/{_fig}.pdf") if os.path.exists(p)]
+    logger.warning(f"{_fig} is left out of `all`: the config has no scene {', '.join(_missing)}"
+                   + (f" ({', '.join(_stale)} left from an earlier run)" if _stale else ""))
 
 
 wildcard_constraints:
@@ -221,6 +230,22 @@ for _fig in FIGS:
             "envs/environment.yaml"
         script:
             "scripts/plot_{params.fig}.py"
+
+
+for _fig, _missing in MISSING_SCENES.items():
+
+    rule:
+        """Asked for by name while its scenes are missing: fail with a message that names them."""
+        name:
+            _fig
+        input:
+            lambda w, fig=_fig, missing=_missing: wf.missing_scenes_error(fig, missing, SCENES),
+        output:
+            f"{FIGURES}/{_fig}.pdf",
+            f"{FIGURES}/{_fig}.png",
+        localrule: True
+        shell:
+            "false"
 
 
 rule summary:

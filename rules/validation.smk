@@ -74,7 +74,7 @@ rule validation_speed:
         f"{RESULTS}/benchmarks/validation/speed.tsv"
     threads: 2
     resources:
-        mem_mb=1000,
+        mem_mb=1500,  # ~2 x the measured peak (483-508 MB: the N = 32000 state)
         runtime=10,
     conda:
         "../envs/environment.yaml"

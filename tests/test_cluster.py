@@ -72,10 +72,16 @@ def _cost_label(bench):
     return label
 
 
+MARGIN = 1.5
+
+
 def test_resources_cover_the_measured_peaks(slurm_dry_run):
-    """mem_mb >= 2 x the measured peak RSS, runtime >= 2 x the longest measured job; and no guess far
-    above them (mem_mb <= max(1000, 4 x peak); runtime <= max(10 min, 10 x longest)) except where a
-    run's own budget sets its runtime."""
+    """The rules' resources keep a cluster from killing a job: mem_mb and runtime are set to about
+    2 x the measured peak RSS and the longest measured job (COST.json), and this test asks for a
+    margin of at least MARGIN = 1.5 x: a rerun of the workflow measures the peaks anew, and a few
+    per cent of noise (validation_speed: 483 MB, then 508 MB) must not fail it, while a real growth
+    of a job's needs by a third does. No guess is far above them either (mem_mb <= max(1000, 4 x
+    peak); runtime <= max(10 min, 10 x longest)) except where a run's own budget sets its runtime."""
     seen, n_own = set(), 0
     for rule, mem, runtime, _, bench in slurm_dry_run:
         if rule == "cost_table":
@@ -88,12 +94,12 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
         row = COST["per_rule"][_cost_label(bench)]
         peak = row["max_rss_mb"]
         assert row["measured"] > 0 and peak > 0
-        assert mem >= 2 * peak, (rule, mem, peak)
+        assert mem >= MARGIN * peak, (rule, mem, peak)
         assert mem <= max(1000, 4 * peak), (rule, mem, peak)
         own = BENCH.get(bench)            # this very job in the measured run (the same config.yaml)
         longest = own["s"] if own else row["longest_job_s"]
         n_own += own is not None
-        assert runtime * 60 >= 2 * longest, (rule, bench, runtime, longest)
+        assert runtime * 60 >= MARGIN * longest, (rule, bench, runtime, longest)
         if rule not in BUDGETED:
             assert runtime <= max(10, math.ceil(10 * longest / 60)), (rule, bench, runtime, longest)
         seen.add(rule)

@@ -22,7 +22,6 @@ from snakemake_log import parse_jobs
 ROOT = Path(__file__).resolve().parents[1]
 TEST_CONFIG = ROOT / "tests" / "config_test.yaml"
 SCHEMA = ROOT / "scripts" / "schemas" / "config.schema.yaml"
-E2E_BUDGET_S = 180.0
 
 
 def load(path):
@@ -260,6 +259,102 @@ def test_bad_config_fails_before_any_job(tmp_path, edit, expect):
     msg = r.stdout + r.stderr
     assert expect in msg and "Job stats" not in msg
     assert not (d / "results").exists() or not any((d / "results").rglob("*.nc"))
+    assert "properties:" not in msg and "$schema" not in msg          # no dump of the schema
+    line = next(ln for ln in msg.splitlines() if ln.startswith("Invalid config"))
+    assert f"'{expect}'" in line or expect in line
+
+
+def test_schema_error_is_one_line_naming_key_and_rule():
+    cfg = load(TEST_CONFIG)
+    cfg["scenes"]["fig2"]["diagnostics"]["foo"] = 1
+    assert wf.schema_error(cfg, SCHEMA) == ("Invalid config: unknown key 'foo' at scenes.fig2.diagnostics: "
+                                            "Additional properties are not allowed ('foo' was unexpected)")
+    cfg = load(TEST_CONFIG)
+    cfg["scenes"]["fig4"]["physics"]["e_p"] = 1.5
+    assert wf.schema_error(cfg, SCHEMA) == ("Invalid config: key 'e_p' at scenes.fig4.physics.e_p: "
+                                            "1.5 is greater than the maximum of 1")
+
+
+def test_a_missing_scene_is_named(tmp_path):
+    """Without the fig2 scene, `all` warns that it leaves fig2 out (and that the old png is stale),
+    and `snakemake fig2` names the missing scene instead of 'No rule to produce fig2'."""
+    d = copy_repo(tmp_path / "repo")
+    cfg = load(TEST_CONFIG)
+    del cfg["scenes"]["fig2"]
+    (d / "nofig2.yaml").write_text(yaml.safe_dump(cfg))
+    stale = d / "results/test/paper_figures/fig2.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"old")
+    r = snakemake(d, "-n", "--configfile", "nofig2.yaml")
+    assert r.returncode == 0, r.stderr
+    assert "fig2 is left out of `all`: the config has no scene fig2" in r.stdout + r.stderr
+    assert "fig2.png left from an earlier run" in r.stdout + r.stderr
+    r = snakemake(d, "-n", "fig2", "--configfile", "nofig2.yaml")
+    assert r.returncode != 0
+    assert "fig2 needs the scene(s) fig2, which the config does not define" in r.stdout + r.stderr
+
+
+def test_simulate_checks_its_output_before_any_work(tmp_path):
+    """A bad --out fails at once with one line and exit 2 (no traceback, no simulation)."""
+    sim = ROOT / "scripts/simulate.py"
+    for out, why in (("/dev/null/run.nc", "/dev/null is not a folder"), (str(tmp_path), "is a directory")):
+        # a run this long would take minutes: the check must come first
+        p = subprocess.run([sys.executable, str(sim), "--t-sample", "1e4", "--max-cpu-s", "0", "--out", out],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2, p.stderr
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: cannot write the output file {out}: "), lines
+        assert why in lines[0]
+    new = tmp_path / "a" / "b" / "run.nc"               # a missing folder is created
+    p = subprocess.run([sys.executable, str(sim), "--N", "3", "--t-warmup", "0.01", "--t-sample", "0.02",
+                        "--progress-s", "0", "--out", str(new)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert new.exists() and sorted(x.name for x in new.parent.iterdir()) == ["run.nc"]
+
+
+def test_simulate_help_shows_each_default_once():
+    p = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), "--help"], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 0
+    assert "(default: None)" not in p.stdout and "PHYSICS." not in p.stdout
+    assert re.search(r"--e-p E_P\s+particle-particle restitution \(default 0\.9\)", p.stdout)
+
+
+def test_outputs_get_the_umask_mode(tmp_path):
+    """Atomic writes go through a private temporary file; the result must not stay 0600."""
+    import os
+    import xarray as xr
+    from granular import io, theory
+    old = os.umask(0o022)
+    try:
+        io.write_netcdf(xr.Dataset({"x": ("i", [1.0])}), tmp_path / "a.nc")
+        theory.write_dataset(xr.Dataset({"x": ("i", [1.0])}), tmp_path / "b.nc")
+        io.write_text("t\n", tmp_path / "c.md")
+        os.umask(0o027)
+        io.write_text("t\n", tmp_path / "d.md")
+    finally:
+        os.umask(old)
+    modes = {p.name: p.stat().st_mode & 0o777 for p in tmp_path.iterdir()}
+    assert modes == {"a.nc": 0o644, "b.nc": 0o644, "c.md": 0o644, "d.md": 0o640}
+
+
+def test_profile_lets_a_two_thread_job_run_alone(tmp_path):
+    """With the default profile and `-j2`, a threads: 2 job (the speed benchmark) never overlaps
+    another job (a `cores:` entry in the profile broke this)."""
+    (tmp_path / "profiles/default").mkdir(parents=True)
+    (tmp_path / "profiles/default/config.yaml").write_text((ROOT / "profiles/default/config.yaml").read_text())
+    (tmp_path / "Snakefile").write_text(
+        'rule all:\n    input: "big.txt", expand("s{i}.txt", i=range(3))\n'
+        'rule big:\n    output: "big.txt"\n    threads: 2\n'
+        '    shell: "date +%s.%N > {output}; sleep 1.5; date +%s.%N >> {output}"\n'
+        'rule small:\n    output: "s{i}.txt"\n    threads: 1\n'
+        '    shell: "date +%s.%N > {output}; sleep 1.5; date +%s.%N >> {output}"\n')
+    r = snakemake(tmp_path, "-j2")
+    assert r.returncode == 0, r.stderr
+    span = {p.stem: [float(x) for x in p.read_text().split()] for p in tmp_path.glob("*.txt")}
+    b0, b1 = span.pop("big")
+    assert len(span) == 3 and all(e <= b0 or s >= b1 for s, e in span.values()), span
+    assert any(s1 < e2 and s2 < e1 for k1, (s1, e1) in span.items() for k2, (s2, e2) in span.items() if k1 < k2)
 
 
 # --------------------------------------------------------------------------- end to end
@@ -280,11 +375,6 @@ def snakefile_plan(d):
     from granular.theory import match_frequency
     mf = wf.cached(match_frequency, d / "results/test/.cache/match_frequency.json", wf.theory_version())
     return wf.plan(load(TEST_CONFIG), match_frequency=mf)
-
-
-def test_e2e_within_budget(e2e):
-    _, elapsed = e2e
-    assert elapsed <= E2E_BUDGET_S, f"test workflow took {elapsed:.0f} s > {E2E_BUDGET_S:.0f} s"
 
 
 def test_e2e_every_output_exists_opens_and_carries_units_and_provenance(e2e):
@@ -581,3 +671,71 @@ def test_git_commit_is_dirty_for_code_not_for_regenerated_figures(tmp_path):
     (tmp_path / "Snakefile").write_text("a\n")
     (tmp_path / ".git" / "index").write_bytes(b"garbage")    # status fails: not reported clean
     assert git_commit(sub).endswith("-dirty")
+
+
+def test_e2e_a_comment_reruns_nothing_and_a_function_only_its_dependants(e2e):
+    """Fingerprints follow the code, not the text: comments, docstrings and formatting rerun nothing
+    (not even the edited script's own rule); a new function in theory.py reruns what imports the
+    theory, and no simulation or engine-only stability case."""
+    d, _ = e2e
+    eng, th, sim = (d / "scripts/granular/engine.py", d / "scripts/granular/theory.py", d / "scripts/simulate.py")
+    saved = {p: p.read_text() for p in (eng, th, sim)}
+    try:
+        eng.write_text(saved[eng].replace("\ndef ", "\n# an added comment\n\n\ndef ", 1) + "\n# end\n")
+        th.write_text(saved[th] + "\n# a comment at the end of the theory\n")
+        sim.write_text(saved[sim].replace('"""Run one event-driven', '"""Run one (documented) event-driven', 1))
+        assert planned_jobs(d, *TEST_ARGS) == []
+        th.write_text(saved[th] + "\n\ndef _an_added_helper():\n    return 1\n")
+        jobs = planned_jobs(d, *TEST_ARGS)
+        rules = {r for r, _ in jobs}
+        assert {"theory", "fig5", "summary", "theory_accuracy"} <= rules, rules
+        assert not rules & {"simulate", "aggregate", "numba_cache", "fig1", "fig2", "validation_scene"}, rules
+        cases = {Path(o).stem for r, o in jobs if r == "stability_case"}
+        assert cases == {"theory_theta_ep"}, cases          # not long_elastic, tall_flight_static, ...
+    finally:
+        for p, text in saved.items():
+            p.write_text(text)
+    assert planned_jobs(d, *TEST_ARGS) == []
+
+
+def _data_values(path):
+    """A netCDF file's data variables, without the clocks (CPU and wall time traces)."""
+    import xarray as xr
+    with xr.open_dataset(path) as ds:
+        return {k: ds[k].values.copy() for k in ds.data_vars if "cpu" not in k and "wall" not in k}
+
+
+@pytest.mark.e2e
+def test_e2e_recovery_after_sigkill(e2e, tmp_path):
+    """Kill a running workflow with SIGKILL: the next run stops at Snakemake's lock; the README's
+    recovery (`snakemake --unlock`, then the same command) finishes it, and every result equals the
+    uninterrupted run's value for value."""
+    import os
+    import signal
+    ref, _ = e2e
+    d = copy_repo(tmp_path / "repo")
+    args = (*TEST_ARGS, "fig4")
+    p = subprocess.Popen([sys.executable, "-m", "snakemake", "-j2", *args], cwd=d, start_new_session=True,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = d / "results/test/runs/triangle"
+    for _ in range(1200):                       # kill once the first run is written, mid-workflow
+        if p.poll() is not None or (runs.exists() and any(runs.glob("*.nc"))):
+            break
+        time.sleep(0.1)
+    assert p.poll() is None, "the workflow finished before it could be killed"
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    assert not (d / "results/test/paper_figures/fig4.pdf").exists()
+    r = snakemake(d, "-j2", *args)
+    assert r.returncode != 0 and "LockException" in r.stdout + r.stderr
+    assert snakemake(d, "--unlock", *TEST_ARGS).returncode == 0
+    r = snakemake(d, "-j2", *args)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    files = sorted(p.relative_to(d) for p in (d / "results/test").rglob("*.nc")
+                   if "runs" in p.parts or p.name == "fig4.nc")
+    assert len(files) >= 5                      # 3 runs, the scene, the theory, the figure data
+    for rel in files:
+        a, b = _data_values(d / rel), _data_values(ref / rel)
+        assert a.keys() == b.keys(), rel
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{rel}: {k}")

@@ -344,6 +344,28 @@ def plan(config: dict, match_frequency=None) -> Plan:
     return Plan(scenes=scenes, runs=runs)
 
 
+def schema_error(config: dict, schema_path) -> str:
+    """One line for the config's most relevant schema violation, naming the key and where it is."""
+    import jsonschema
+    import yaml
+    schema = yaml.safe_load(Path(schema_path).read_text())
+    err = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(schema).iter_errors(config))
+    if err is None:
+        return "Invalid config (schema)"
+    where = ".".join(str(p) for p in err.absolute_path) or "top level"
+    if err.validator == "additionalProperties" and isinstance(err.instance, dict):
+        extra = sorted(set(err.instance) - set(err.schema.get("properties", {})))
+        return f"Invalid config: unknown key {', '.join(map(repr, extra))} at {where}: {err.message}"
+    key = str(err.absolute_path[-1]) if err.absolute_path else ""
+    return f"Invalid config: {f'key {key!r} ' if key else ''}at {where}: {err.message}"
+
+
+def missing_scenes_error(fig: str, missing: list, scenes: list):
+    """Raised when a figure is asked for whose scenes the config lacks (input function of its rule)."""
+    raise ConfigError(f"{fig} needs the scene(s) {', '.join(missing)}, which the config does not define "
+                      f"(its scenes: {', '.join(scenes) or 'none'}); add the section(s) under `scenes:`")
+
+
 def runtime_minutes(control: dict) -> int:
     """A generous wall-clock estimate for the `resources: runtime` of a run."""
     cpu = control.get("max_cpu_s", 0.0)

@@ -100,13 +100,30 @@ def test_blocking_white_noise_and_edge_cases():
     assert n[0] == 1500 and used[1] == 1500 and used[2] == 1500 and used[3] == 1496
 
 
-def test_ratio_error_delta_method():
+def test_ratio_error_matches_the_scatter_over_realisations():
+    """Independent reference: the spread of mean(a)/mean(b) over 400 independent correlated
+    realisations, not the delta-method formula itself."""
     rng = np.random.default_rng(2)
-    a = 2.0 + 0.1 * ar1(0.8, 4096, 1, rng)[0]
-    b = 4.0 + 0.1 * ar1(0.8, 4096, 1, rng)[0]
-    r, err, plateau = stats.ratio_error(a, b)
-    assert r == pytest.approx(a.mean() / b.mean()) and plateau
-    assert err == pytest.approx(stats.blocking_error((a - r * b) / b.mean())[0])
+    A = 2.0 + 0.1 * ar1(0.8, 4096, 400, rng)
+    B = 4.0 + 0.1 * ar1(0.8, 4096, 400, rng)
+    res = [stats.ratio_error(a, b) for a, b in zip(A, B)]
+    r = np.array([x[0] for x in res])
+    err = np.array([x[1] for x in res])
+    assert all(x[2] for x in res)                                        # plateaus found
+    assert r[0] == pytest.approx(A[0].mean() / B[0].mean(), rel=1e-14)
+    # the rms error bar equals the realisations' scatter (chi2 of 400: +-7 % at 1 sigma, allow 3)
+    assert np.sqrt(np.mean(err ** 2)) / r.std(ddof=1) == pytest.approx(1.0, abs=0.2)
+    assert r.mean() == pytest.approx(0.5, abs=4 * r.std(ddof=1) / math.sqrt(r.size))
+
+
+def test_ratio_error_check_flags_an_error_bar_that_ignores_correlation():
+    rng = np.random.default_rng(2)
+    A = 2.0 + 0.1 * ar1(0.8, 4096, 400, rng)
+    B = 4.0 + 0.1 * ar1(0.8, 4096, 400, rng)
+    r = A.mean(axis=1) / B.mean(axis=1)
+    naive = np.array([np.std(a / b.mean() - (a.mean() / b.mean()) * b / b.mean(), ddof=1) / math.sqrt(a.size)
+                      for a, b in zip(A, B)])
+    assert np.sqrt(np.mean(naive ** 2)) / r.std(ddof=1) < 0.8           # the same check rejects it
 
 
 # ============================================================================ MD, many seeds
@@ -251,11 +268,12 @@ def test_tiny_cpu_budget_stops_with_max_cpu_s():
     assert ds.attrs["warmup_complete"] == 0 and ds.attrs["steady_state"] == 0
     assert ds.attrs["sim_time_s"] < 200.0 and ds.sizes["trace"] == 1
     assert not math.isfinite(float(ds["theta_err"]))
-    # a budget that covers the warm-up but not the sampling: cut after one batch, with an error
-    c_warm = _run(target_rel_err=0.0, max_cpu_s=0.0, t_sample=1.0).attrs["cpu_time_warmup_s"]
-    ds = _run(target_rel_err=0.0, max_cpu_s=c_warm * 1.5 + 0.01)
+    # a budget that covers the warm-up but not the sampling, by orders of magnitude either way (no
+    # threshold from another run's CPU time): a 1 ms warm-up (microseconds of CPU) and a 1e4 s
+    # sample (~100 CPU s): cut after the first batches, warmed up
+    ds = _run(target_rel_err=0.0, max_cpu_s=0.3, t_warmup=1e-3, t_sample=1e4, dt_sample=0.1)
     assert ds.attrs["stop_reason"] == "max_cpu_s" and ds.attrs["warmup_complete"] == 1
-    assert ds.attrs["sim_time_s"] < 200.0
+    assert ds.attrs["sim_time_s"] < 1e4
 
 
 def test_without_target_or_budget_runs_to_t_sample():

@@ -590,9 +590,9 @@ def case_strong_shaking(level, f):
         tw, ts, dt = 10.0, 10.0, 2e-3
     else:
         # sample lengths for a gain error of <= GAIN_REL_ERR (1 %): rel. error = gamma/(sqrt(2 psi^2 n_plate)),
-        # measured 35 plate hits/s at Gamma 161 (gamma 7.2) and ~4.4 /s at Gamma 1600; samples every
+        # measured: 7500 s give 0.98 % at Gamma 161, 21000 s gave 1.05 % at Gamma 1600 (26000 s: 0.94 %); samples every
         # 20 / 50 ms keep the sample array below ~4e5 rows (T_z correlates over seconds here)
-        tw, ts, dt = (300.0, 21000.0, 5e-2) if f > 500 else (60.0, 7500.0, 2e-2)
+        tw, ts, dt = (300.0, 26000.0, 5e-2) if f > 500 else (60.0, 7500.0, 2e-2)
     ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=dt, seed=5, max_cpu_s=600, progress_s=0)
     ds, c = _simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs

@@ -111,7 +111,7 @@ def test_fig5_off_scale_point_is_drawn_at_the_edge():
     fig = F.plot_fig5(d)
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()
-    edge = [ln for ln in ax.get_lines() if ln.get_marker() == "^" and np.allclose(ln.get_ydata(), hi)]
+    edge = [ln for ln in ax.get_lines() if ln.get_marker() == F.OFF_SCALE_MARKERS[0] and np.allclose(ln.get_ydata(), hi)]
     notes = [ax.get_title()]
     plt.close(fig)
     assert hi < 4.0
@@ -238,7 +238,7 @@ def test_validity_map_deviations_per_point_and_model(tmp_path):
     a["n_collisions_pp"][0] = 50.0                            # 2 * 50 / 100 = 1 pair collision per plate hit
     b = fake_scene([20, 200], [0.08, 0.1], [0.3, 0.2], e_p=0.8, e_w=0.8)
     ta = fake_theory([20, 50, 100], [0.09, 0.15, 0.2], [0.4, 0.44, 0.3],
-                     {"paper": ([0.09, 0.15, 0.2], [0.4, 0.44, 0.3]), "kinetic": ([0.1, 0.16, 0.2], [0.5, 0.5, 0.3]),
+                     {"paper": ([0.09, 0.15, 0.2], [0.4, 0.44, 0.3]), "kinetic": ([0.3, 0.16, 0.2], [0.5, 0.5, 0.3]),
                       "corrected": ([0.1, 0.147, 0.2], [0.51, 0.4, 0.3])})
     tb = fake_theory([20, 200], [0.08, 0.09], [0.33, 0.2])   # no variants: paper and kinetic only
     d = F.validity_data([a, b], [ta, tb], ["validity_a", "validity_b"])
@@ -253,7 +253,11 @@ def test_validity_map_deviations_per_point_and_model(tmp_path):
     fig = F.plot_validity(d)
     ax = fig.axes[0]
     centres = {round(p.get_x() + p.get_width() / 2, 6) for p in ax.patches}
+    lo, hi = ax.get_ylim()
+    arrows = [ln for ln in ax.get_lines() if ln.get_marker() == F.OFF_SCALE_MARKERS[0]]
     plt.close(fig)
+    assert float(d["T_xy_dev"].sel(model="kinetic")[0]) == pytest.approx(2.0)
+    assert 5.0 <= hi < 100.0 and len(arrows) == 1             # +200 % is an arrow at the edge, not the axis
     assert len(fig.axes) == 2
     assert {c for c in centres if c == int(c)} == {0.0}       # only the Knudsen point is shaded
     F.save(d, tmp_path / "v.pdf", tmp_path / "v.png", tmp_path / "v.nc", F.plot_validity)

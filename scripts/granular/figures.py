@@ -77,14 +77,17 @@ def axis_limits(values, errors=None, max_err=math.inf, include=(), pad=0.05):
     return lo - pad * span, hi + pad * span
 
 
-def mark_off_scale(ax, x, y, lo, hi, color=None, ms=5):
+OFF_SCALE_MARKERS = (r"$\uparrow$", r"$\downarrow$")  # above, below the axis
+
+
+def mark_off_scale(ax, x, y, lo, hi, color=None, ms=8):
     """Draw points whose value lies outside (lo, hi) as arrows at the axis edge; returns their count."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     n = 0
-    for sel, edge, m in ((y > hi, hi, "^"), (y < lo, lo, "v")):
+    for sel, edge, m in ((y > hi, hi, OFF_SCALE_MARKERS[0]), (y < lo, lo, OFF_SCALE_MARKERS[1])):
         sel = sel & np.isfinite(y)
         if sel.any():
-            ax.plot(x[sel], np.full(sel.sum(), edge), m, color=color, ms=ms, clip_on=False, mfc="none")
+            ax.plot(x[sel], np.full(sel.sum(), edge), ls="", marker=m, color=color, ms=ms, clip_on=False)
             n += int(sel.sum())
     return n
 
@@ -561,6 +564,9 @@ def fig6_data(scene, theory, fluxes_fn, corrections):
     return finish(out, "fig6")
 
 
+FIG6_DEV_CAP = 40.0  # per cent: larger T deviations are drawn as arrows at the edge
+
+
 def _step_label(step):
     return "printed" if step == "paper" else "+" + step.rsplit("+", 1)[1]
 
@@ -586,7 +592,7 @@ def plot_fig6(d):
         if lim is not None:
             ax.set_ylim(*lim)
             for k, c in enumerate(colours):
-                mark_off_scale(ax, N, d[f"{q}_ratio"].values[k], lim[0], lim[1], color=c, ms=4)
+                mark_off_scale(ax, N, d[f"{q}_ratio"].values[k], lim[0], lim[1], color=c)
     axes.flat[0].legend(fontsize=6, frameon=False)
     ax = axes.flat[4]
     if "T_xy_dev" in d:
@@ -600,12 +606,26 @@ def plot_fig6(d):
         ax.axhspan(-5, 5, color="0.9", lw=0)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.legend(fontsize=5.5, frameon=False, ncol=2)
+        # the Knudsen points (model off by up to ~150 %) would flatten the rest: arrows at the edge
+        ys = 100 * np.concatenate([d[f"{v}_dev"].values.ravel() for v in ("T_xy", "T_z")])
+        es = 100 * np.concatenate([d[f"{v}_dev_err"].values.ravel() for v in ("T_xy", "T_z")])
+        keep = np.abs(ys) <= FIG6_DEV_CAP
+        lim = axis_limits(np.where(keep, ys, np.nan), es, include=(-5.0, 5.0))
+        n_off = 0
+        if lim is not None:
+            ax.set_ylim(*lim)
+            for m in [str(v) for v in d["model"].values]:
+                for v, c in (("T_xy", "tab:blue"), ("T_z", "tab:red")):
+                    n_off += mark_off_scale(ax, N, 100 * d[f"{v}_dev"].sel(model=m).values, lim[0], lim[1], color=c)
     ax.set_xscale("log")
     ax.set_xlabel("N")
-    ax.set_title("model / MD - 1 [%]", fontsize=9)
+    off = locals().get("n_off", 0)
+    ax.set_title("model / MD - 1 [%]" + (f" ({off} off scale: arrows)" if off else ""), fontsize=9)
     ax = axes.flat[5]
     ax.axis("off")
-    lines = [f"{_step_label(st)}: {str(a)}" for st, a in zip(steps, d["step_added"].values)]
+    import textwrap
+    lines = [textwrap.fill(f"{_step_label(st)}: {str(a)}", 60, subsequent_indent="    ")
+             for st, a in zip(steps, d["step_added"].values)]
     ax.text(0.0, 1.0, "ablation (each step adds one correction)\n" + "\n".join(lines), va="top", fontsize=6,
             transform=ax.transAxes, wrap=True)
     fig.tight_layout()
@@ -675,7 +695,8 @@ def plot_validity(d, tol=0.05):
     import matplotlib.pyplot as plt
     scenes = list(dict.fromkeys(str(s) for s in d["scene"].values))
     models = [str(m) for m in d["model"].values]
-    fig, axes = plt.subplots(2, 1, figsize=(max(5.0, 0.28 * d.sizes["point"] + 2.0), 5.4), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(max(5.0, 0.28 * d.sizes["point"] + 2.0), 5.6), sharex=True,
+                             layout="constrained")
     x = np.arange(d.sizes["point"])
     width = 0.8 / max(len(models), 1)
     styles = {"paper": ("o", "tab:gray"), "kinetic": ("^", "tab:orange"), "corrected": ("s", "tab:green")}
@@ -690,6 +711,14 @@ def plot_validity(d, tol=0.05):
                 continue
             ax.errorbar(x + (k - (len(models) - 1) / 2) * width, y, yerr=100 * d[f"{v}_dev_err"].sel(model=m).values,
                         fmt=mk, color=c, ms=4, label=m)
+        ys = 100 * d[f"{v}_dev"].values
+        lim = axis_limits(np.where(np.abs(ys) <= FIG6_DEV_CAP, ys, np.nan), 100 * d[f"{v}_dev_err"].values,
+                          include=(-100 * tol, 100 * tol))
+        if lim is not None:
+            ax.set_ylim(*lim)
+            for k, m in enumerate(models):
+                mark_off_scale(ax, x + (k - (len(models) - 1) / 2) * width, ys[k], lim[0], lim[1],
+                               color=styles.get(m, ("x", "k"))[1])
         for i in np.flatnonzero(knudsen):
             ax.axvspan(i - 0.5, i + 0.5, color="tab:purple", alpha=0.12, lw=0)
         start = 0
@@ -702,11 +731,12 @@ def plot_validity(d, tol=0.05):
                         ha="center", va="bottom", fontsize=6)
             start += n
         ax.set_ylabel(f"{v}: model / MD - 1 [%]", fontsize=8)
-    axes[0].legend(fontsize=6, frameon=False, ncol=len(models), loc="lower right")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, frameon=False, ncol=len(models), loc="outside upper center")
     axes[1].set_xticks(x)
     axes[1].set_xticklabels([f"{int(n)}" for n in d["N"].values], fontsize=6)
-    axes[1].set_xlabel("N (per scene; shaded: fewer than 2 pair collisions per plate collision)", fontsize=7)
-    fig.tight_layout()
+    axes[1].set_xlabel("N (per scene; shaded: Knudsen, a particle has < 2 pair collisions per plate collision)",
+                       fontsize=7)
     return fig
 
 

@@ -76,24 +76,36 @@ def sine_run():
     return ph, R.simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
 
 
-def test_plate_carries_the_weight_in_steady_state(sine_run):
+@pytest.mark.parametrize("drive,f,L", [("sine", 72.648, 2.265e-2), ("triangle", 30.0, 4.8e-2)])
+def test_plate_carries_the_weight_in_steady_state(drive, f, L):
     """Steady state: the plate's mean momentum input per unit time, nu_plate dp_plate, is the
-    weight N g (m = 1) within errors; per-collision means are consistent with the fluxes."""
-    ph, ds = sine_run
-    nu, dp = float(ds.nu_plate), float(ds.dp_plate)
-    rel_err = math.hypot(float(ds.nu_plate_err) / nu, float(ds.dp_plate_err) / dp)
-    ratio = nu * dp / (ph.N * ph.g)
-    assert 0 < rel_err < 0.02
-    assert abs(ratio - 1) < 4 * rel_err, (ratio, rel_err)
-    # the same sums as the energy budget, per collision
-    assert float(ds.dE_plate) * nu == pytest.approx(float(ds.Q_in), rel=1e-12)
-    assert float(ds.dE_wall) * float(ds.nu_wall) == pytest.approx(float(ds.Q_w), rel=1e-12)
-    assert float(ds.dE_plate) > 0 and float(ds.dE_wall) > 0 and float(ds.nu_pp) > 0
-    n_pp = ds.attrs["n_collisions_pp"]
-    assert float(ds.nu_pp) == pytest.approx(n_pp / ds.attrs["sim_time_s"], rel=1e-12)
-    assert float(ds.nu_wall) == pytest.approx(ds.attrs["n_collisions_wall"] / ds.attrs["sim_time_s"], rel=1e-12)
+    weight N g (m = 1). Its error is the blocking error of the per-interval momentum input (the
+    errors of nu_plate and dp_plate are strongly anti-correlated: combined in quadrature they
+    would allow a 4 % error); a 2 % error in dp_plate must fail."""
+    from granular import stats
+    ph = Physics(N=50, drive=drive, f=f, L=L, e_p=0.9, e_w=0.9)
+    dt = 2e-3
+    st = R.make_state(ph, RunControl(dt_sample=dt, seed=5), Diagnostics(profiles=False, budget=True))
+    R.advance_samples(st, 5000)                       # 10 s warm-up
+    R.rebase(st, ph)
+    S = np.zeros((20000, E.NS))
+    for b in range(4):
+        R.advance_samples(st, 5000, S=S[b * 5000:(b + 1) * 5000])
+        R.rebase(st, ph)
+    fl = R._fluxes(S, dt)                             # what the run file gets
+    w = ph.N * ph.g
+    ratio = fl["nu_plate"] * fl["dp_plate"] / w
+    err = stats.blocking_error(S[:, E.S_DPPL] / dt / w)[0]
+    assert 0 < err < 5e-3
+    assert abs(ratio - 1) < 4 * err, (ratio, err)
+    assert abs(1.02 * ratio - 1) > 4 * err            # the check can tell a 2 % error
+    # the per-collision means are the budget's sums per collision
+    bud = R._budget(S, dt)
+    assert fl["dE_plate"] * fl["nu_plate"] == pytest.approx(bud["Q_in"], rel=1e-12)
+    assert fl["dE_wall"] * fl["nu_wall"] == pytest.approx(bud["Q_w"], rel=1e-12)
+    assert fl["dE_plate"] > 0 and fl["dE_wall"] > 0 and fl["nu_pp"] > 0
     for name in FLUX_NAMES:
-        assert float(ds[name + "_err"]) > 0, name
+        assert fl[name + "_err"] > 0, name
 
 
 def test_run_file_has_flux_variables_units_and_checks(sine_run, tmp_path):
@@ -108,6 +120,10 @@ def test_run_file_has_flux_variables_units_and_checks(sine_run, tmp_path):
         assert back.attrs["n_plate_search_cap"] == 0
         assert abs(back.attrs["plate_snap_max"]) < 1e-13
     assert io.VARIABLES["plate_snap_max"][0] == "m" and io.VARIABLES["dp_plate"][0] == "kg m s-1"
+    t = ds.attrs["sim_time_s"]
+    assert float(ds.nu_pp) == pytest.approx(ds.attrs["n_collisions_pp"] / t, rel=1e-12)
+    assert float(ds.nu_wall) == pytest.approx(ds.attrs["n_collisions_wall"] / t, rel=1e-12)
+    assert float(ds.nu_plate) == pytest.approx(ds.attrs["n_collisions_plate"] / t, rel=1e-12)
     # without the budget: no flux variables, but the checks are there
     ds2 = R.simulate(ph, RunControl(t_warmup=0.1, t_sample=0.2, dt_sample=2e-3, seed=5),
                      Diagnostics(profiles=False, budget=False))

@@ -232,6 +232,23 @@ def test_fig6_without_theory_variants_falls_back_to_paper_and_kinetic():
     np.testing.assert_allclose(d["T_z_dev"].sel(model="paper"), [0.35 / 0.7 - 1, 0.35 / 0.4 - 1])
 
 
+def test_fig6_with_the_real_theory_last_step_is_the_corrected_model():
+    from granular import theory
+    if not hasattr(theory, "CORRECTIONS"):
+        pytest.skip("granular.theory.CORRECTIONS not there yet")
+    sc = fake_scene([20, 100], [0.13, 0.16], [0.7, 0.3])
+    sc["Q_in"][:] = [2.0, 3.0]
+    d = F.fig6_data(sc, fake_theory(N_TH, np.full(N_TH.size, 0.1), np.full(N_TH.size, 0.3)),
+                    theory.fluxes, theory.CORRECTIONS)
+    assert d.sizes["step"] == len(theory.CORRECTIONS) + 1
+    for j, N in enumerate([20, 100]):
+        q = theory.fluxes(float(sc["T_xy_mean"][j]), float(sc["T_z_mean"][j]), N=N, drive="triangle",
+                          model="corrected", **PHYS)
+        p = theory.fluxes(float(sc["T_xy_mean"][j]), float(sc["T_z_mean"][j]), N=N, drive="triangle", **PHYS)
+        assert float(d["Q_in_ratio"].isel(step=-1, N=j)) == pytest.approx(float(sc["Q_in"][j]) / q["Q_in"], rel=1e-12)
+        assert float(d["Q_in_ratio"].isel(step=0, N=j)) == pytest.approx(float(sc["Q_in"][j]) / p["Q_in"], rel=1e-12)
+
+
 # --------------------------------------------------------------------------- validity map
 def test_validity_map_deviations_per_point_and_model(tmp_path):
     a = fake_scene([20, 50, 100], [0.1, 0.15, 0.12], [0.5, 0.4, 0.3], has_run=[1, 1, 0])

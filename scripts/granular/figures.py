@@ -595,6 +595,7 @@ def plot_fig6(d):
                 mark_off_scale(ax, N, d[f"{q}_ratio"].values[k], lim[0], lim[1], color=c)
     axes.flat[0].legend(fontsize=6, frameon=False)
     ax = axes.flat[4]
+    n_off = 0
     if "T_xy_dev" in d:
         styles = {"paper": ("o", "-"), "kinetic": ("^", ":"), "corrected": ("s", "--")}
         for m in [str(v) for v in d["model"].values]:
@@ -611,7 +612,6 @@ def plot_fig6(d):
         es = 100 * np.concatenate([d[f"{v}_dev_err"].values.ravel() for v in ("T_xy", "T_z")])
         keep = np.abs(ys) <= FIG6_DEV_CAP
         lim = axis_limits(np.where(keep, ys, np.nan), es, include=(-5.0, 5.0))
-        n_off = 0
         if lim is not None:
             ax.set_ylim(*lim)
             for m in [str(v) for v in d["model"].values]:
@@ -619,8 +619,7 @@ def plot_fig6(d):
                     n_off += mark_off_scale(ax, N, 100 * d[f"{v}_dev"].sel(model=m).values, lim[0], lim[1], color=c)
     ax.set_xscale("log")
     ax.set_xlabel("N")
-    off = locals().get("n_off", 0)
-    ax.set_title("model / MD - 1 [%]" + (f" ({off} off scale: arrows)" if off else ""), fontsize=9)
+    ax.set_title("model / MD - 1 [%]" + (f" ({n_off} off scale: arrows)" if n_off else ""), fontsize=9)
     ax = axes.flat[5]
     ax.axis("off")
     import textwrap

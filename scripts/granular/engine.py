@@ -48,6 +48,9 @@ Collision rules (m = 1):
     plate  v_z' = 2 V_b(t) - v_z (elastic in the plate frame)
 Guards (each counted): TC model (e = 1 if either particle collided within t_c, McNamara &
 Luding 1998), and a minimum separation speed v_stick after a plate collision.
+Checks (each recorded, for every run): the gap a particle had when snapped onto the plate at
+its contact (plate_snap: round-off if contact times are right, either sign), and sine-plate
+searches that ran out of iterations (C_PLATE_CAP: the time returned is then no contact).
 """
 import math
 

@@ -91,10 +91,17 @@ def test_plate_contact_checks_pass_round_off_and_flag_bad_values():
     good = CK.plate_contact_checks("p", 2 * CK.EPS * scale, 0, scale, floor=0.0)
     assert [CK.status(c) for c in good] == ["pass", "pass"]
     # a search at its cap, or a snap of 1e-12 m (far above 16 ulps of 5 cm, 1.8e-16 m), of either sign
-    assert CK.status(CK.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
+    assert CK.status(CK.plate_contact_checks("p", 0.0, 1, scale, floor=0.0)[0]) == "FAIL"
     for snap in (1e-12, -1e-12):          # 1000 x the engine's 1e-15 m contact criterion, either sign
-        assert CK.status(CK.plate_contact_checks("p", snap, 0, scale)[1]) == "FAIL"
+        assert CK.status(CK.plate_contact_checks("p", snap, 0, scale, floor=0.0)[1]) == "FAIL"
         assert CK.status(CK.plate_contact_checks("p", snap, 0, scale, floor=1e-15)[1]) == "FAIL"
     # an engine that does not record them cannot pass
-    assert [CK.status(c) for c in CK.plate_contact_checks("p", None, None, scale)] == ["FAIL", "FAIL"]
+    assert [CK.status(c) for c in CK.plate_contact_checks("p", None, None, scale, 0.0)] == ["FAIL", "FAIL"]
+
+
+def test_checks_does_not_import_the_engine():
+    """granular.checks is used by the theory cases: an engine import would tie their fingerprints
+    to the engine (granular.fingerprint works per module, lazy imports included)."""
+    from granular import fingerprint as fp
+    assert {m.split(".")[-1] for m in fp.closure(["granular.checks"])} == {"granular", "checks"}
     assert CK.snap_bound(1.0) == pytest.approx(16 * np.finfo(float).eps)

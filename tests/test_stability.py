@@ -131,10 +131,10 @@ def _bad_plate_values_are_flagged(rec):
     cap, snap = _snap_and_cap(rec)
     assert CK.status(cap) == "pass" and CK.status(snap) == "pass", (cap, snap)
     # the same checks with one capped search, or a snap of 100 x the bound (either sign)
-    scale = (snap["tolerance"] - CK.engine_contact_floor()) / (CK.SNAP_ULPS * CK.EPS)
-    assert CK.status(CK.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
+    scale = (snap["tolerance"] - S.engine_contact_floor()) / (CK.SNAP_ULPS * CK.EPS)
+    assert CK.status(S.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
     for bad in (100 * snap["tolerance"], -100 * snap["tolerance"]):
-        assert CK.status(CK.plate_contact_checks("p", bad, 0, scale)[1]) == "FAIL"
+        assert CK.status(S.plate_contact_checks("p", bad, 0, scale)[1]) == "FAIL"
 
 
 def test_grazing_contacts_at_high_frequency():

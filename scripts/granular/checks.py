@@ -180,17 +180,11 @@ def snap_bound(scale, floor=0.0):
     return float(floor) + SNAP_ULPS * EPS * float(scale)
 
 
-def engine_contact_floor():
-    """The engine's sine-plate contact criterion [m] (a gap below it is a contact), 0 if none."""
-    from . import engine as E
-    return float(getattr(E, "H_TOL", 0.0))
-
-
-def plate_contact_checks(label, snap_max, n_cap, scale, floor=None):
+def plate_contact_checks(label, snap_max, n_cap, scale, floor):
     """The sine-plate search never at its iteration cap, and the largest snap onto the plate (either
-    sign) of round-off size. ``None`` (an engine that does not record them) gives FAIL rows,
-    so a missing counter can never read as a pass."""
-    floor = engine_contact_floor() if floor is None else floor
+    sign) of round-off size. ``floor`` is the engine's contact criterion [m] (the callers in
+    stability/validation pass it: this module does not import the engine). ``None`` (an engine
+    that does not record them) gives FAIL rows, so a missing counter can never read as a pass."""
     bound = snap_bound(scale, floor)
     cap = math.nan if n_cap is None else float(n_cap)
     snap = math.nan if snap_max is None else abs(float(snap_max))
@@ -200,13 +194,3 @@ def plate_contact_checks(label, snap_max, n_cap, scale, floor=None):
             check(f"{label}: largest snap onto the plate |plate_snap_max|", snap, bound, op="<=", unit="m",
                   kind="bookkeeping",
                   note=f"bound {floor:.2g} m (contact criterion) + {SNAP_ULPS:g} eps x {float(scale):.3g} m = {bound:.2g} m" + (f"; {note}" if note else ""))]
-
-
-def engine_plate_health(st):
-    """(plate_snap_max [m], n_plate_search_cap) of a run state, from granular.run.run_checks;
-    (None, None) for an engine without them (plate_contact_checks then fails)."""
-    from . import run as R
-    if not hasattr(R, "run_checks"):
-        return None, None
-    rc = R.run_checks(st)
-    return rc["plate_snap_max"], rc["n_plate_search_cap"]

@@ -117,6 +117,28 @@ def _engine():
     return E, R
 
 
+def engine_contact_floor():
+    """The engine's sine-plate contact criterion [m] (a gap below it is a contact), 0 if none."""
+    E, _ = _engine()
+    return float(getattr(E, "H_TOL", 0.0))
+
+
+def engine_plate_health(st):
+    """(plate_snap_max [m], n_plate_search_cap) of a run state, from granular.run.run_checks;
+    (None, None) for an engine without them (plate_contact_checks then fails)."""
+    _, R = _engine()
+    if not hasattr(R, "run_checks"):
+        return None, None
+    rc = R.run_checks(st)
+    return rc["plate_snap_max"], rc["n_plate_search_cap"]
+
+
+def plate_contact_checks(label, snap_max, n_cap, scale):
+    """granular.checks.plate_contact_checks with the engine's contact criterion as the floor (kept
+    here, not in granular.checks, so that the theory cases do not depend on the engine)."""
+    return CK.plate_contact_checks(label, snap_max, n_cap, scale, engine_contact_floor())
+
+
 def state_check(st, ph) -> dict:
     """Overlap and containment of the state now (every particle moved to the current time).
 
@@ -569,7 +591,7 @@ def _plate_run_checks(A, ph, z_top):
     a w t (simulate rebases the clocks every simulated second; a particle's clock lags by a flight)."""
     t_clock = 1.0 + 2.0 * math.sqrt(2.0 * z_top / ph.g)
     scale = max(z_top, ph.a * ph.omega * t_clock) if ph.drive == "sine" else z_top
-    return CK.plate_contact_checks("plate contacts", A.get("plate_snap_max"), A.get("n_plate_search_cap"), scale)
+    return plate_contact_checks("plate contacts", A.get("plate_snap_max"), A.get("n_plate_search_cap"), scale)
 
 
 def case_strong_shaking(level, f):
@@ -663,7 +685,7 @@ def case_grazing_hf(level):
     rec = Record(case="grazing_hf", group="engine")
     rec.outcome = (f"{cnt['n_plate']} plate hits, {cnt['n_pp']} pair collisions; {it_per:.2f} safe steps per plate "
                    f"hit; min plate gap {wc.min_plate:.3g} m")
-    snap, n_cap = CK.engine_plate_health(st)
+    snap, n_cap = engine_plate_health(st)
     # positions: the bed is a few mm high; the clock is rebased every 200 samples (10 periods)
     scale = max(float(np.max(st.pos[:, 2])), ph.a * ph.omega * (block + 2000) / 20 * per)
     rec.judge([CK.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=",
@@ -673,7 +695,7 @@ def case_grazing_hf(level):
                CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
                CK.check("safe steps per plate hit", it_per, 100, op="<="),
                CK.check("plate hits", cnt["n_plate"], 101, op=">=", unit="count"),
-               *CK.plate_contact_checks("plate contacts", snap, n_cap, scale)],
+               *plate_contact_checks("plate contacts", snap, n_cap, scale)],
               f"f = 2 kHz, a = 20 um (Gamma = {ph.Gamma:.0f}), N = 100, e_p = e_w = 0.5, sampled 20 times per period")
     rec.overlap = wc.text()
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
@@ -957,7 +979,7 @@ def case_tall_flight(level, drive):
             R.rebase(st, ph)
     cnt = _counts(st)
     rec = Record(case=f"tall_flight_{drive}", group="engine")
-    snap, n_cap = CK.engine_plate_health(st)
+    snap, n_cap = engine_plate_health(st)
     checks = [CK.check("apex height / (z0 + v^2/2g) - 1", e_apex, 1e-12, op="<="),
               CK.check("first plate contact time / " + ("2v/g" if drive == "static" else "mpmath root") + " - 1",
                        e_land, 1e-12, op="<="),
@@ -966,7 +988,7 @@ def case_tall_flight(level, drive):
     if drive == "static":
         checks.append(CK.check(f"{bounces} later bounces: worst time / (2k+2) v/g - 1", worst_bounce, 1e-12, op="<="))
     # largest term of the contact height: the flight's v t (= 2 x the apex height at landing)
-    checks += CK.plate_contact_checks("plate contacts", snap, n_cap, 2.0 * apex_exp + ph.a * ph.omega * 2 * t_apex)
+    checks += plate_contact_checks("plate contacts", snap, n_cap, 2.0 * apex_exp + ph.a * ph.omega * 2 * t_apex)
     rec.outcome = (f"apex {z_apex:.12g} m (rel err {_g(e_apex)}), |v_z| at apex {_g(abs(vz_apex))} m/s; contact at "
                    f"{t_pred:.15g} s vs {t_land:.15g} s (rel err {_g(e_land)})"
                    + (f"; {bounces} more bounces, worst rel timing err {_g(worst_bounce)}" if drive == "static" else ""))

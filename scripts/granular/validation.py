@@ -63,9 +63,28 @@ import numpy as np
 
 from . import engine as E
 from . import stats
-from .checks import (OPS, RESOLVE_FRACTION, check, checks_dataset, engine_plate_health,  # noqa: F401
-                     plate_contact_checks, read_checks, status)
+from . import checks as _checks
+from .checks import OPS, RESOLVE_FRACTION, check, checks_dataset, read_checks, status  # noqa: F401
 from .params import Diagnostics, Physics, RunControl
+
+
+# the engine-facing halves of the plate-contact checks live beside their users (here and in
+# stability), so granular.checks itself does not depend on the engine
+def engine_plate_health(st):
+    """(plate_snap_max [m], n_plate_search_cap) of a run state, from granular.run.run_checks;
+    (None, None) for an engine without them (plate_contact_checks then fails)."""
+    from . import run as R
+    if not hasattr(R, "run_checks"):
+        return None, None
+    rc = R.run_checks(st)
+    return rc["plate_snap_max"], rc["n_plate_search_cap"]
+
+
+def plate_contact_checks(label, snap_max, n_cap, scale, floor=None):
+    """granular.checks.plate_contact_checks with the engine's sine-plate contact criterion
+    (E.H_TOL) as the floor unless ``floor`` is given."""
+    floor = float(getattr(E, "H_TOL", 0.0)) if floor is None else floor
+    return _checks.plate_contact_checks(label, snap_max, n_cap, scale, floor)
 
 # ============================================================================================
 # exact references

@@ -126,3 +126,221 @@ def test_grid_variants():
         assert np.array_equal(ds[k + "_variant"].sel(variant="kinetic").values, base[k + "_kinetic"].values)
         assert np.array_equal(ds[k + "_variant"].sel(variant="corrected").values,
                               ds[k + "_variant"].isel(variant=-1).values)
+
+
+# ----------------------------------------------------------------------------- plate: kinetic_flux, plate_momentum
+def _plate_mc(drive, T_z, u_af, n, seed):
+    """Independent Monte Carlo of the ballistic plate (no gravity over the stroke, as in [f3]).
+
+    Units: a = f = 1 (plate z_b in [-1, 1], period 1). Particles cross the top of the stroke z = 1
+    at uniform times going down, with speeds from the Maxwellian flux c exp(-c^2/(2 T_z)); each is
+    followed by time stepping (step 1/2000 period, then bisection) through all its plate hits until it
+    is above z = 1 and rising (no gravity: it never returns). Returns per arrival: mean gain, mean momentum given
+    (c + w_final) and mean number of hits, with standard errors."""
+    rng = np.random.default_rng(seed)
+    if drive == "triangle":
+        zb = lambda t: np.where(np.mod(t, 1) < 0.5, -1 + 4 * np.mod(t, 1), 3 - 4 * np.mod(t, 1))  # noqa: E731
+        vb = lambda t: np.where(np.mod(t, 1) < 0.5, 4.0, -4.0)  # noqa: E731
+    else:
+        zb = lambda t: np.sin(2 * np.pi * t)  # noqa: E731
+        vb = lambda t: 2 * np.pi * np.cos(2 * np.pi * t)  # noqa: E731
+    c = np.sqrt(-2.0 * T_z * np.log(rng.random(n)))          # flux-weighted speeds
+    t = rng.random(n)
+    z = np.ones(n)
+    v = -c
+    hits = np.zeros(n)
+    dt = 1.0 / 2000
+    live = np.ones(n, bool)
+    for _ in range(40000):
+        if not live.any():
+            break
+        i = np.nonzero(live)[0]
+        t1 = t[i] + dt
+        z1 = z[i] + v[i] * dt
+        cross = z1 <= zb(t1)
+        j = i[cross]
+        lo, hi = t[j].copy(), t1[cross]
+        for _ in range(45):
+            mid = 0.5 * (lo + hi)
+            below = z[j] + v[j] * (mid - t[j]) <= zb(mid)
+            hi, lo = np.where(below, mid, hi), np.where(below, lo, mid)
+        z[j] = z[j] + v[j] * (hi - t[j])
+        t[j] = hi
+        v[j] = 2 * vb(hi) - v[j]
+        hits[j] += 1
+        k = i[~cross]
+        t[k], z[k] = t1[~cross], z1[~cross]
+        live[i] = ~((z[i] > 1.0) & (v[i] > 0)) | (hits[i] == 0)   # above the stroke, rising: gone
+    assert not live.any()
+    gain, mom = 0.5 * (v * v - c * c), c + v
+    se = lambda x: x.std(ddof=1) / math.sqrt(n)  # noqa: E731
+    return {"gain": (gain.mean(), se(gain)), "mom": (mom.mean(), se(mom)), "hits": (hits.mean(), se(hits))}
+
+
+@pytest.mark.parametrize("drive,gamma", [("triangle", 1.2), ("triangle", 3.0), ("sine", 1.5)])
+def test_plate_moments_and_kinetic_flux_against_monte_carlo(drive, gamma):
+    """M/T_z, hits per arrival (plate_momentum) and the energy input with the kinetic flux
+    n(0) sqrt(T_z/2pi) (kinetic_flux: sqrt(2) x eq. 13) against the independent plate Monte Carlo."""
+    u = T.plate_speed(drive, 1.0, 1.0)
+    T_z = 0.5 * (gamma * u) ** 2
+    mc = _plate_mc(drive, T_z, u, 12000 if drive == "triangle" else 5000, seed=7)
+    flux = math.sqrt(T_z / (2 * math.pi))
+    Mt, H = C.plate_moments(gamma, drive)
+    m, dm = mc["mom"]
+    assert abs(m * flux / T_z - Mt) < 4 * dm * flux / T_z + 2e-3 * Mt
+    h, dh = mc["hits"]
+    assert abs(h - H) < 4 * dh + 2e-3
+    # kinetic plate flux: Q_in = N g <gain> flux / T_z (n(0) = N g/(L^2 T_z)); eq. (13) with sqrt(2)
+    e, de = mc["gain"]
+    q_kin = float(T.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0, qin_model="kinetic"))
+    assert abs(e * flux / T_z - q_kin) < 4 * de * flux / T_z + 2e-3 * q_kin
+    q_pap = float(T.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0))
+    assert abs(e * flux / T_z / q_pap - math.sqrt(2)) < 4 * de / e * math.sqrt(2) + 3e-3   # kinetic = sqrt(2) x eq. 13
+
+
+def test_plate_momentum_limits():
+    # large gamma: M/T_z = 1 + <V_b^2>/T_z = 1 + 2/gamma^2 (both drives: <V_b^2> = u^2), ~one hit per arrival
+    for drive in ("triangle", "sine"):
+        for gm in (20.0, 60.0):
+            Mt, H = C.plate_moments(gm, drive)
+            assert abs(Mt - (1 + 2 / gm**2)) < 5e-6 and 0 < H - 1 < 1.0 / gm**2   # re-hits: O(gamma^-2)
+    # triangle closed forms against the numerical ballistic model of theory.py (extra moments)
+    y = np.array([0.3, 1.5, 2.5, 3.5])
+    _, J, P, Hh = T.plate_flux_integrals(4 * y, "triangle", extra=True)
+    assert np.allclose(P / J / 4, [2 * 1.3, (1.5**2 + 6 - 1) / 1.5, (3 * 2.5**2 - 15 + 11) / 2.5, 2 * (3.5**2 + 1) / 3.5],
+                       rtol=1e-10)
+    assert np.allclose(Hh / J, [1, 1 + 0.5 / 3, 1 + 0.5 / 5, 1], rtol=1e-10)
+
+
+# ----------------------------------------------------------------------------- accessible area, contact cut
+@pytest.mark.parametrize("T_z", [0.1, 0.4])
+def test_pair_geometry_against_monte_carlo(T_z):
+    """Accessible volume and cut contact spheres: Monte Carlo of centre pairs at contact.
+
+    Centre 1 from the barometric density in the accessible box (x, y uniform on [r, L - r], height
+    above the lowest centre position exponential), centre 2 = centre 1 + sigma k, k uniform on the
+    sphere; the contact sphere counts where centre 2 is accessible. int n^2 (accessible fraction) dV,
+    relative to the paper's N^2 g / (2 L^2 T_z), is the pair factor."""
+    N, r, L, g = 50, 1.18e-3, 4.8e-2, 9.81
+    rng = np.random.default_rng(3)
+    n = 2_000_000
+    Lp, sig = L - 2 * r, 2 * r
+    x, y = rng.random(n) * Lp, rng.random(n) * Lp
+    zz = rng.exponential(T_z / g, n)
+    k = rng.standard_normal((n, 3))
+    k /= np.linalg.norm(k, axis=1)[:, None]
+    x2, y2, z2 = x + sig * k[:, 0], y + sig * k[:, 1], zz + sig * k[:, 2]
+    ok = (x2 >= 0) & (x2 <= Lp) & (y2 >= 0) & (y2 <= Lp) & (z2 >= 0)
+    # E over centre 1 of n(z1) * fraction; int n^2 dV = N E[n(z1)] with n(z1) = n0 exp(-g z1/T)
+    n0 = N * g / (Lp * Lp * T_z)
+    w = n0 * np.exp(-g * zz / T_z) * ok
+    est = N * w.mean() / (N * N * g / (2 * L * L * T_z))
+    err = N * w.std() / math.sqrt(n) / (N * N * g / (2 * L * L * T_z))
+    fpp, fw = C.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area", "contact_cut"))
+    assert abs(est - fpp) < 4 * err + 3e-4
+    assert fw == pytest.approx(L / Lp, rel=1e-14)
+    fpp_a, _ = C.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area",))
+    assert fpp_a == pytest.approx((L / Lp) ** 2, rel=1e-14)
+    assert abs(fpp / fpp_a - 1) > 10 * err    # the cut is resolved by the Monte Carlo
+
+
+# ----------------------------------------------------------------------------- wall momentum
+def _wall_toy(e_w, lam, n, t_end, seed):
+    """Toy: non-interacting particles in 1-D between walls at 0 and 1 (restitution e_w), velocities
+    redrawn from N(0, 1) at Poisson rate lam (a BGK 'gas'). Returns time-averaged <v^2> over the box,
+    wall hits per particle per time, with the number of hits."""
+    rng = np.random.default_rng(seed)
+    x = rng.random(n)
+    v = rng.standard_normal(n)
+    t = np.zeros(n)
+    tnext = rng.exponential(1 / lam, n)
+    v2t = np.zeros(n)
+    hits = 0
+    live = np.ones(n, bool)
+    while live.any():
+        i = np.nonzero(live)[0]
+        tw = np.where(v[i] > 0, (1 - x[i]) / v[i], -x[i] / np.where(v[i] < 0, v[i], -1.0))
+        tw = np.where(v[i] == 0, np.inf, tw)
+        dt_r = tnext[i] - t[i]
+        stop = np.minimum(np.minimum(tw, dt_r), t_end - t[i])
+        v2t[i] += v[i] ** 2 * stop
+        x[i] += v[i] * stop
+        t[i] += stop
+        wall = (tw <= dt_r) & (t[i] < t_end)
+        jw = i[wall]
+        hits += jw.size
+        x[jw] = np.where(v[jw] > 0, 1.0, 0.0)
+        v[jw] *= -e_w
+        jr = i[~wall & (t[i] < t_end)]
+        v[jr] = rng.standard_normal(jr.size)
+        tnext[jr] = t[jr] + rng.exponential(1 / lam, jr.size)
+        live[i] = t[i] < t_end
+    return v2t.sum() / (n * t_end), hits / (n * t_end), hits
+
+
+def test_wall_momentum_against_toy():
+    """Collisional limit (many redraws per crossing): wall hits = 2/(1+e_w) n sqrt(T/2pi) per wall,
+    with n and T the box averages; e_w = 0.7 makes the factor 1.176."""
+    e_w = 0.7
+    T_box, rate, hits = _wall_toy(e_w, lam=200.0, n=400, t_end=80.0, seed=11)
+    pred = 2 * math.sqrt(T_box / (2 * math.pi)) * 2 / (1 + e_w)     # two walls, n = 1 per unit length
+    assert abs(rate / pred - 1) < 4 / math.sqrt(hits) + 0.01
+    assert abs(rate / (pred * (1 + e_w) / 2) - 1) > 0.1            # without the factor: clearly off
+
+
+# ----------------------------------------------------------------------------- Enskog
+def test_enskog_stress_coefficients_against_monte_carlo():
+    """Collisional stress of an anisotropic Maxwellian: <Theta(g.k) (g.k)^2 k_i k_j> over Gaussian
+    relative velocities (covariance 2 T) and k uniform, relative to the isotropic value at T = T_z:
+    zz -> (3 T_z + 2 T_xy)/5, xx -> (4 T_xy + T_z)/5 (the coefficients Bz, Bx of MODEL.md)."""
+    rng = np.random.default_rng(5)
+    n = 4_000_000
+    th = 0.4
+    sd = np.sqrt(2 * np.array([th, th, 1.0]))
+    gv = rng.standard_normal((n, 3)) * sd
+    k = rng.standard_normal((n, 3))
+    k /= np.linalg.norm(k, axis=1)[:, None]
+    gk = np.einsum("ij,ij->i", gv, k)
+    w = np.where(gk > 0, gk * gk, 0.0)
+    iso = 2.0 / 2 / 3                       # isotropic T = 1: <Theta (g.k)^2> k_z^2 -> (1/2)(2)(1/3)
+    zz, xx = np.mean(w * k[:, 2] ** 2), np.mean(w * k[:, 0] ** 2)
+    ezz, exx = np.std(w * k[:, 2] ** 2) / math.sqrt(n), np.std(w * k[:, 0] ** 2) / math.sqrt(n)
+    assert abs(zz / iso - (3 + 2 * th) / 5) < 4 * ezz / iso
+    assert abs(xx / iso - (4 * th + 1) / 5) < 4 * exx / iso
+
+
+def test_enskog_profile_against_ode():
+    """Pair and wall integrals of the Enskog hydrostatic profile against scipy's ODE solver in z."""
+    from scipy.integrate import solve_ivp
+    N, r, L, e_p, g = 200, 1.18e-3, 4.8e-2, 0.95, 9.81
+    T_xy, T_z = 0.15, 0.2
+    th = T_xy / T_z
+    Lp = L - 2 * r
+    vp = 4 / 3 * math.pi * r**3
+    Bz, Bx = 2 * (1 + e_p) * (3 + 2 * th) / 5, 2 * (1 + e_p) * (4 + 1 / th) / 5
+    chi = C.chi_cs
+
+    def p(ph):
+        return ph * (1 + Bz * ph * chi(ph))
+    from scipy.optimize import brentq
+    phi0 = brentq(lambda ph: p(ph) - g * vp * N / (Lp**2 * T_z), 0, 0.5, xtol=1e-15)
+    # d phi/dz from dP/dz = -n g with P = n T_z (1 + Bz phi chi): p'(phi) phi' = -g phi / T_z (numerical p')
+    h = 1e-7
+
+    def rhs(z, s):
+        ph = s[0]
+        dpdphi = (p(ph + h) - p(ph - h)) / (2 * h)
+        cap = 0.5 * (1 - z / (2 * r)) if z < 2 * r else 0.0
+        return [-g * ph / (T_z * dpdphi), (ph / vp) ** 2 * chi(ph) * (1 - cap),
+                ph / vp * (1 + Bx * ph * chi(ph)), ph / vp]
+    sol = solve_ivp(rhs, [0, 60 * T_z / g], [phi0, 0, 0, 0], rtol=1e-10, atol=1e-14, max_step=r / 4)
+    I2, Iw, Ntot = sol.y[1, -1], sol.y[2, -1], sol.y[3, -1] * Lp**2
+    assert Ntot == pytest.approx(N, rel=1e-6)
+    fpp, fw = C.pair_and_wall_factors(T_xy, T_z, N, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
+    axy = (1 - r / Lp) ** 2
+    assert fpp == pytest.approx(Lp**2 * axy * I2 / (N * N * g / (2 * L * L * T_z)), rel=2e-6)
+    assert fw == pytest.approx(Lp * Iw / (N / L), rel=2e-6)
+    # dilute limit: the Enskog factors tend to those without enskog
+    a = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
+    b = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut"))
+    assert a[0] == pytest.approx(b[0], rel=2e-3) and a[1] == pytest.approx(b[1], rel=2e-3)

@@ -252,9 +252,11 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_
         q["Q_in"] *= T.KINETIC_QIN_FACTOR
     u = T.plate_speed(drive, a, f)
     Mt, H = plate_moments(float(T.gamma_of(T_z, u)), drive, psi_model)
-    arrivals = N * g / (Mt * T_z) if "plate_momentum" in act else N * g / math.sqrt(2 * math.pi * T_z)
+    flux = math.sqrt(T_z / (2 * math.pi))                              # downward flux per unit n(0)
+    # n(0) L^2 = N g / T_z (eq. 3), or N g / M from the momentum balance (plate_momentum)
+    arrivals = N * g * flux / (Mt * T_z if "plate_momentum" in act else T_z)
     nu_plate = arrivals * H
-    dp_plate = Mt * T_z / math.sqrt(T_z / (2 * math.pi)) / H          # <dp> per hit = M / flux / H
+    dp_plate = Mt * T_z / flux / H                                     # <dp> per hit = M / flux / H
     fpp, fw = pair_and_wall_factors(T_xy, T_z, N, r_p, L, e_p, g, act)
     if "wall_momentum" in act:
         fw *= 2.0 / (1.0 + e_w)

@@ -62,17 +62,21 @@ except wf.ConfigError as e:
     raise WorkflowError(f"Invalid config: {e}")
 
 ENGINE_VERSION = code_version("simulate.py")
-SCENES = list(PLAN.scenes)
+SCENES = [s for s, sc in PLAN.scenes.items() if not sc.held_out]  # `all` and the summary
+VALIDITY_SCENES = [s for s, sc in PLAN.scenes.items() if sc.held_out]  # target `validity` only
 FIGURE_SCENES = {  # which scenes each figure plots; a figure is built if all its scenes exist
     "fig1": ["fig1a", "fig1b"],
     "fig2": ["fig2"],
     "fig3": ["fig3", "fig3_inset"],
     "fig4": ["fig4"],
     "fig5": ["fig3", "fig4"],
+    "fig6": ["fig4"],  # beyond the paper: the flux ablation of the corrected model
 }
-FIGS = [fig for fig, need in FIGURE_SCENES.items() if all(s in PLAN.scenes for s in need)]
-MISSING_SCENES = {fig: [s for s in need if s not in PLAN.scenes] for fig, need in FIGURE_SCENES.items()
+FIGS = [fig for fig, need in FIGURE_SCENES.items() if all(s in SCENES for s in need)]
+MISSING_SCENES = {fig: [s for s in need if s not in SCENES] for fig, need in FIGURE_SCENES.items()
                   if fig not in FIGS}
+VALIDITY_FIGS = ["validity"] if VALIDITY_SCENES else []
+FIGURE_SCENES["validity"] = VALIDITY_SCENES
 for _fig, _missing in MISSING_SCENES.items():
     _stale = [p for p in (f"{FIGURES}/{_fig}.png", f"{FIGURES}/{_fig}.pdf") if os.path.exists(p)]
     logger.warning(f"{_fig} is left out of `all`: the config has no scene {', '.join(_missing)}"
@@ -80,7 +84,7 @@ for _fig, _missing in MISSING_SCENES.items():
 
 
 wildcard_constraints:
-    scene="|".join(SCENES) if SCENES else "^$",
+    scene="|".join(PLAN.scenes) if PLAN.scenes else "^$",
     family="[A-Za-z-]+",
     point="[^/]+",
 
@@ -188,6 +192,7 @@ rule theory:
     params:
         scene=lambda w: w.scene,
         grid=lambda w: PLAN.scenes[w.scene].theory_grid,
+        models=lambda w: PLAN.scenes[w.scene].theory_models,
         code_version=code_version("theory.py"),
     log:
         f"{RESULTS}/logs/theory/{{scene}}.log",
@@ -203,7 +208,9 @@ rule theory:
         "scripts/theory.py"
 
 
-for _fig in FIGS:
+# `snakemake -j2 validity` (the figure rule of the validity map, not part of `all`) runs the
+# held-out scenes of `validity_scenes:` and their theory.
+for _fig in FIGS + VALIDITY_FIGS:
 
     rule:
         name:

@@ -16,7 +16,8 @@ def cost_jobs():
     """Every job of the plan with its rule and benchmark file, and the jobs of each figure's cone."""
     B = f"{RESULTS}/benchmarks"
     jobs = {"numba_cache": {"rule": "numba_cache", "benchmark": f"{B}/numba_cache.tsv"}}
-    for key in PLAN.runs:
+    runs = sorted({k for s in SCENES for k in PLAN.scene_runs(s)})  # not the held-out (validity) runs
+    for key in runs:
         jobs[f"simulate/{key}"] = {"rule": "simulate", "benchmark": f"{B}/simulate/{key}.tsv"}
     for s in SCENES:
         jobs[f"aggregate/{s}"] = {"rule": "aggregate", "benchmark": f"{B}/aggregate/{s}.tsv"}
@@ -30,7 +31,7 @@ def cost_jobs():
 
     groups = {fig: scene_cone(FIGURE_SCENES[fig]) + [fig] for fig in FIGS}
     groups["summary"] = scene_cone(SCENES) + FIGS + ["summary"]
-    groups["error_vs_runtime"] = scene_cone([]) + [f"simulate/{k}" for k in PLAN.runs] + [
+    groups["error_vs_runtime"] = scene_cone([]) + [f"simulate/{k}" for k in runs] + [
         "theory_accuracy", "error_vs_runtime"]
     groups["all"] = list(jobs)
     # sorted keys: the params do not change when the config's sections are merely reordered

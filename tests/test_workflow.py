@@ -226,10 +226,33 @@ def test_dry_run(args, tmp_path):
     d = copy_repo(tmp_path / "repo")
     r = snakemake(d, "-n", *args)
     assert r.returncode == 0, r.stdout + r.stderr
-    for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5",
+    for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5", "fig6",
                  "summary", "theory_accuracy", "error_vs_runtime", "cost_table", "validation_scene",
                  "validation_speed", "validation_report", "all"):
         assert re.search(rf"^{rule}\s+\d+", r.stdout, re.M), rule
+
+
+def test_held_out_scenes_are_planned_apart_with_their_theory_models():
+    cfg = load(ROOT / "config.yaml")
+    plan = wf.plan(cfg)
+    held = {s for s, sc in plan.scenes.items() if sc.held_out}
+    assert held == set(cfg["validity_scenes"]) and not held & set(cfg["scenes"])
+    paper_runs = {k for s in cfg["scenes"] for k in plan.scene_runs(s)}
+    assert not paper_runs & {k for s in held for k in plan.scene_runs(s)}     # `all` runs none of them
+    assert plan.scenes["fig4"].theory_models == ["paper", "kinetic", "corrected"]
+    cfg["validity_scenes"]["fig4"] = cfg["scenes"]["fig4"]
+    with pytest.raises(wf.ConfigError, match="both under scenes"):
+        wf.plan(cfg)
+    del cfg["validity_scenes"]["fig4"], cfg["scenes"]["fig4"]["theory_models"]
+    assert wf.plan(cfg).scenes["fig4"].theory_models == ["paper"]
+
+
+def test_validity_target_is_not_part_of_all(tmp_path):
+    d = copy_repo(tmp_path / "repo")
+    jobs = planned_jobs(d, "validity")
+    assert {r for r, _ in jobs} == {"simulate", "aggregate", "theory", "validity"}
+    assert all("validity" in o or "runs/" in o for _, o in jobs)
+    assert not any(r == "validity" for r, _ in planned_jobs(d))          # `all` leaves it out
 
 
 def test_single_figure_target_builds_only_its_needs(tmp_path):

@@ -248,6 +248,8 @@ class Scene:
     base: dict                    # base physics (canonical)
     theory_grid: dict             # {param: [values]} for granular.theory.theory_grid
     description: str = ""
+    theory_models: list = field(default_factory=lambda: ["paper"])   # theory_grid(models=...)
+    held_out: bool = False        # from `validity_scenes:` (target `validity`, not part of `all`)
 
 
 @dataclass
@@ -292,7 +294,11 @@ def plan(config: dict, match_frequency=None) -> Plan:
     """
     defaults = config.get("defaults", {}) or {}
     scenes, requests = {}, {}
-    for name, sc in (config.get("scenes") or {}).items():
+    held_out = config.get("validity_scenes") or {}
+    both = sorted(set(config.get("scenes") or {}) & set(held_out))
+    if both:
+        raise ConfigError(f"scene(s) {both} are both under scenes: and validity_scenes:")
+    for name, sc in {**(config.get("scenes") or {}), **held_out}.items():
         base_phys = {**(defaults.get("physics") or {}), **(sc.get("physics") or {})}
         control = {**(defaults.get("control") or {}), **(sc.get("control") or {})}
         diagnostics = {**(defaults.get("diagnostics") or {}), **(sc.get("diagnostics") or {})}
@@ -328,7 +334,9 @@ def plan(config: dict, match_frequency=None) -> Plan:
             requests.setdefault(key, []).append((name, phys, control, diagnostics))
         scenes[name] = Scene(name=name, dims=dims, points=points, base=plain(base),
                              theory_grid=_theory_grid(base, grid, sc.get("theory")),
-                             description=sc.get("description", ""))
+                             description=sc.get("description", ""),
+                             theory_models=list(sc.get("theory_models") or ["paper"]),
+                             held_out=name in held_out)
     runs = {}
     for key, reqs in requests.items():
         phys = reqs[0][1]

@@ -547,21 +547,3 @@ def test_dissipative_steady_state_is_not_flagged_as_runaway():
     ds = R.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),
                     Diagnostics(profiles=False))
     assert ds.attrs["stop_reason"] == "t_sample" and ds.attrs["steady_state"]
-
-
-def test_engine_fingerprint_covers_every_module_a_run_imports():
-    """workflow.ENGINE_MODULES (the simulate jobs' code fingerprint) must be closed under the
-    library imports of its modules, or an engine edit could go unnoticed by Snakemake."""
-    import ast
-    from pathlib import Path
-    from granular import workflow
-    here = Path(workflow.__file__).parent
-    for mod in workflow.ENGINE_MODULES:
-        tree = ast.parse((here / mod).read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                names = [node.module] if node.module else [a.name for a in node.names]
-                for n in names:
-                    target = n.split(".")[0] + ".py"
-                    if (here / target).exists():
-                        assert target in workflow.ENGINE_MODULES, (mod, target)

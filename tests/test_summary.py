@@ -110,3 +110,20 @@ def test_fig4_each_level():
     assert "but the deviation is significant" in md(1.03, 1e-5)
     assert md(1.2, 1e-5).endswith("**disagrees**") and "3 disagrees" not in md(1.2, 1e-5)
     assert "6 disagrees" in md(1.2, 1e-5)
+
+
+def test_fig4_corrected_model_is_judged_from_n35_on():
+    """The corrected model's claim at N >= 35 ignores the Knudsen points below, and still fails
+    when a point at N >= 35 is off by more than the tolerance."""
+    def md(scale_big):
+        rows = []
+        for N, scale in ((10, 1.3), (50, scale_big), (100, 1.0)):
+            rows.append(dict(scene="fig4", N=N, T_xy=0.1, T_xy_err=1e-4, theory_T_xy=0.08, T_z=0.5, T_z_err=5e-4,
+                             theory_T_z=0.4, rel_dev_T_xy=0.25, rel_dev_T_z=0.25, corr_T_xy=0.1 / scale,
+                             corr_T_z=0.5 / scale, n_collisions=1.0, cpu_time_s=1.0))
+        d = xr.Dataset({"N_peak_theory": 20.0, "N_peak_md": 50.0})
+        return claim_line(SU.comparison(pd.DataFrame(rows), {"fig4": d}), "- Not in the paper: the corrected model")
+    good, bad = md(1.0), md(1.08)
+    assert "at N ≥ 35: 4 agrees within errors: **agrees within errors**" in good
+    assert "at every N:" in good and "2 disagrees" in good            # N = 10, T_xy and T_z
+    assert "at N ≥ 35: 2 agrees within errors, 2 disagrees: **disagrees**" in bad

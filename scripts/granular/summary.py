@@ -15,9 +15,13 @@ COLUMNS_UNITS = {
     "f": "Hz", "a": "m", "g": "m s-2", "theta": "1", "theta_err": "1", "T_xy": "m2 s-2", "T_xy_err": "m2 s-2",
     "T_z": "m2 s-2", "T_z_err": "m2 s-2", "theory_theta": "1", "theory_T_xy": "m2 s-2", "theory_T_z": "m2 s-2",
     "dev_theta_sigma": "1", "dev_T_xy_sigma": "1", "dev_T_z_sigma": "1", "rel_dev_theta": "1",
-    "rel_dev_T_xy": "1", "rel_dev_T_z": "1", "n_collisions": "1", "cpu_time_s": "s", "sim_time_s": "s",
-    "stop_reason": "",
+    "rel_dev_T_xy": "1", "rel_dev_T_z": "1",
+    "corr_theta": "1", "corr_T_xy": "m2 s-2", "corr_T_z": "m2 s-2", "dev_corr_theta_sigma": "1",
+    "dev_corr_T_xy_sigma": "1", "dev_corr_T_z_sigma": "1", "rel_dev_corr_theta": "1", "rel_dev_corr_T_xy": "1",
+    "rel_dev_corr_T_z": "1",
+    "n_collisions": "1", "cpu_time_s": "s", "sim_time_s": "s", "stop_reason": "",
 }
+QUANTITIES = ("theta", "T_xy", "T_z")
 
 
 def scene_points(name, ds):
@@ -53,19 +57,24 @@ def scene_points(name, ds):
 def table(scenes: dict, theory_point):
     """DataFrame of every MD point with the model's prediction and the deviation in error units.
 
-    ``theory_point(**physics) -> {"T_xy", "T_z", "theta"}`` solves eqs. (4), (5), (8)-(13).
+    ``theory_point(**physics) -> {"theory_T_xy", "theory_T_z", "theory_theta"}`` solves eqs. (4),
+    (5), (8)-(13) as printed; keys ``corr_*`` (optional) are the corrected model's.
     """
     import pandas as pd
     rows = []
     for name, ds in scenes.items():
         for row in scene_points(name, ds):
             th = theory_point(**{k: row[k] for k in PHYS})
-            for q in ("theta", "T_xy", "T_z"):
-                row[f"theory_{q}"] = float(th[q])
-            for q in ("theta", "T_xy", "T_z"):
-                d = row[q] - row[f"theory_{q}"]
-                row[f"dev_{q}_sigma"] = d / row[q + "_err"] if row[q + "_err"] > 0 else math.nan
-                row[f"rel_dev_{q}"] = d / row[f"theory_{q}"] if row[f"theory_{q}"] else math.nan
+            # the printed model (theory_*, dev_*) and, where given, the corrected one (corr_*, dev_corr_*)
+            for pred, dev in (("theory_{}", "{}"), ("corr_{}", "corr_{}")):
+                for q in QUANTITIES:
+                    key = pred.format(q)
+                    if key not in th:
+                        continue
+                    row[key] = float(th[key])
+                    d = row[q] - row[key]
+                    row[f"dev_{dev.format(q)}_sigma"] = d / row[q + "_err"] if row[q + "_err"] > 0 else math.nan
+                    row[f"rel_dev_{dev.format(q)}"] = d / row[key] if row[key] else math.nan
             rows.append(row)
     df = pd.DataFrame(rows)
     return df[[c for c in COLUMNS_UNITS if c in df.columns]]
@@ -150,6 +159,29 @@ def weighted_line(x, y, err):
     chi2 = float(np.sum(w * (y - A @ b) ** 2)) / dof
     cov = cov * max(chi2, 1.0)
     return float(b[0]), float(math.sqrt(cov[0, 0])), float(b[1]), float(math.sqrt(cov[1, 1])), chi2
+
+
+N_DILUTE_FIG4 = 35   # Fig. 4: from here on the corrected model is judged (issue's "N >= 35"; Knudsen below)
+
+
+def _inset_corrected(df, d, theta_eq11):
+    """(sigma, theta_corrected - theta_eq11) at the Fig. 3 inset's MD points, or None."""
+    sub = df[df["scene"] == "fig3_inset"] if len(df) and "corr_theta" in df else None
+    if sub is None or not len(sub) or "vary_N_N" not in d.coords:
+        return None
+    sig, dev = [], []
+    base_rp = float(sub["r_p"].mode().iloc[0])
+    base_N = int(sub["N"].mode().iloc[0])
+    for name, dim in (("vary_N", "N"), ("vary_rp", "r_p")):
+        for x, sg in zip(d[f"{name}_{dim}"].values, d[f"{name}_sigma"].values):
+            if dim == "N":
+                m = sub[(sub["N"] == int(x)) & np.isclose(sub["r_p"], base_rp)]
+            else:
+                m = sub[np.isclose(sub["r_p"], float(x)) & (sub["N"] == base_N)]
+            if len(m) and math.isfinite(sg):
+                sig.append(float(sg))
+                dev.append(float(m["corr_theta"].iloc[0]) - theta_eq11)
+    return (np.array(sig), np.array(dev)) if len(sig) >= 3 else None
 
 
 def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
@@ -238,6 +270,13 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
             L += [f"| {r['N']} | {r['e_p']:g} | {r['f']:g} | {r['theta']:.4f} ± {r['theta_err']:.4f} | {t11:.4f} | "
                   f"{v['sigma']:.1f} | {v['rel']:+.2%} | {_short(v['level'])} |"]
         L += ["", f"- Paper: MD agrees excellently with eq. (11). Ours: {_claim(levels, rel_tol)}"]
+        if "corr_theta" in sub:
+            cl = [CK.verdict(r["theta"], r["theta_err"], r["corr_theta"], rel_tol, n_sigma)["level"]
+                  for _, r in sub.iterrows()]
+            L += [f"- Not in the paper: the corrected model (derived corrections, `scripts/granular/MODEL.md`) "
+                  f"against the same points, θ MD − θ corrected: {sub['rel_dev_corr_theta'].min():+.2%} … "
+                  f"{sub['rel_dev_corr_theta'].max():+.2%} ({sub['dev_corr_theta_sigma'].abs().max():.1f}σ at most): "
+                  f"{_claim(cl, rel_tol)}"]
         Ns = sorted({k[0] for k in dev_by})
         if len(Ns) >= 2:
             n1, n2 = Ns[0], Ns[-1]
@@ -267,6 +306,14 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
                       f"Ours (weighted fit, χ²/dof = {chi2:.2f}): θ_MD − θ_eq11 = ({icpt:+.4f} ± {icpt_e:.4f}) + "
                       f"({slope:+.3f} ± {slope_e:.3f}) σ over σ ∈ [{sig[ok].min():.3g}, {sig[ok].max():.3g}].{finding} "
                       f"{_level_text(level, rel_tol)}"]
+                corr = _inset_corrected(df, d, t_in)
+                if corr is not None:
+                    c_sig, c_dev = corr
+                    c_icpt, _, c_slope, _, _ = weighted_line(c_sig, c_dev, np.ones_like(c_dev))
+                    L += [f"- Not in the paper: the corrected model at the same inset points gives θ_corr − θ_eq11 = "
+                          f"{c_icpt:+.4f} + {c_slope:+.3f} σ (a line through its values; MD: {icpt:+.4f} + {slope:+.3f} σ). "
+                          f"Its slope is {c_slope / slope:.2f} of the measured one"
+                          + (f", {abs(c_slope - slope) / slope_e:.1f}σ of the fit's slope error away." if slope_e > 0 else ".")]
         L += [""]
     sub = df[df["scene"] == "fig4"] if len(df) else df
     if "fig4" in figs and len(sub):
@@ -288,6 +335,26 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
         L += ["", f"- Paper: MD compares very well with the model. Ours, T_xy and T_z at every N: {_claim(levels, rel_tol)}",
               f"- Paper: T_xy first increases with N, then decreases. Model peak at N ≈ {Np:g}; MD maximum at N = {Nmd:g} "
               f"(interior of the MD range {Ns[0]}–{Ns[-1]}: {'yes' if interior else 'no'}): {_verdict(interior)}"]
+        if "corr_T_xy" in sub:
+            L += ["", "Corrected model (derived corrections only, each switchable: `scripts/granular/MODEL.md`; "
+                  "Fig. 6 shows which correction closes which part of each flux):", "",
+                  "| N | T_xy MD | T_xy corrected | rel. dev. | (MD − model)/σ | T_z MD | T_z corrected | rel. dev. | "
+                  "(MD − model)/σ |", "|---|---|---|---|---|---|---|---|---|"]
+            big_lv, all_lv = [], []
+            for _, r in sub.sort_values("N").iterrows():
+                vx = CK.verdict(r["T_xy"], r["T_xy_err"], r["corr_T_xy"], rel_tol, n_sigma)
+                vz = CK.verdict(r["T_z"], r["T_z_err"], r["corr_T_z"], rel_tol, n_sigma)
+                all_lv += [vx["level"], vz["level"]]
+                if r["N"] >= N_DILUTE_FIG4:
+                    big_lv += [vx["level"], vz["level"]]
+                L += [f"| {r['N']} | {r['T_xy']:.4g} ± {r['T_xy_err']:.2g} | {r['corr_T_xy']:.4g} | {vx['rel']:+.1%} | "
+                      f"{vx['sigma']:+.1f} | {r['T_z']:.4g} ± {r['T_z_err']:.2g} | {r['corr_T_z']:.4g} | "
+                      f"{vz['rel']:+.1%} | {vz['sigma']:+.1f} |"]
+            L += ["", f"- Not in the paper: the corrected model against the MD at N ≥ {N_DILUTE_FIG4}: "
+                  f"{_claim(big_lv, rel_tol)}; at every N: {_claim(all_lv, rel_tol)}. Below N ≈ {N_DILUTE_FIG4} "
+                  "a particle has fewer than about 2 pair collisions per plate collision (Knudsen regime): the "
+                  "dilute-gas picture of homogeneous, Maxwellian temperatures does not hold there, and no "
+                  "correction is fitted to it."]
         if "T_z_kinetic_theory_at_md" in d:
             big = sub["N"].values >= 20
             devs = {v: (sub[v].values / d[f"{v}_kinetic_theory_at_md"].sel(N=sub["N"].values).values - 1)
@@ -312,14 +379,35 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
                 if len(y):
                     L += [f"| {n} | {q} | {y.mean():.3f} | {y.min():.3f} | {y.max():.3f} |"]
         L += ["", "The paper makes no claim here; ratios far from 1 point at the flux formula that limits the model.", ""]
+    if "fig6" in figs:
+        d = figs["fig6"]
+        L += ["## Fig. 6 — which correction closes which flux (not in the paper)", "",
+              "Fig. 4 scene, MD flux / model flux at the MD's own temperatures, the printed model and then each "
+              "derived correction added in turn (mean over the MD points, min … max):", "",
+              "| step | added | Q_in | Q_pp | Q_w | Q_z |", "|---|---|---|---|---|---|"]
+        for k, st in enumerate(d["step"].values):
+            cells = []
+            for q in ("Q_in", "Q_pp", "Q_w", "Q_z"):
+                y = d[f"{q}_ratio"].values[k]
+                y = y[np.isfinite(y)]
+                cells.append(f"{y.mean():.3f} ({y.min():.3f} … {y.max():.3f})" if len(y) else "n/a")
+            L += [f"| `{st}` | {d['step_added'].values[k]} | " + " | ".join(cells) + " |"]
+        L += ["", "A ratio of 1 means the model's flux formula, at the measured temperatures, equals the MD's "
+              "measured flux; what stays away from 1 after the last step is not explained by the derived "
+              "corrections.", ""]
     L += ["## Cost", "", f"{len(df)} MD points, {df['n_collisions'].sum():.3g} collisions, "
           f"{df['cpu_time_s'].sum():.0f} CPU s of event loop (shared runs counted once per scene)." if len(df) else "", ""]
     return "\n".join(L)
 
 
 def theory_point(N, r_p, L, e_p, e_w, drive, f, a, g):
-    """The model at one point, via granular.theory.theory_grid on singleton lists (its documented API)."""
-    from .theory import theory_grid
+    """The printed model (via granular.theory.theory_grid on singleton lists, its documented API)
+    and the corrected model (granular.theory.solve, model='corrected') at one point."""
+    from .theory import solve, theory_grid
     ds = theory_grid(N=[int(N)], r_p=[float(r_p)], L=[float(L)], e_p=[float(e_p)], e_w=[float(e_w)],
                      drive=[str(drive)], f=[float(f)], a=[float(a)], g=[float(g)])
-    return {k: float(ds[k].values.reshape(-1)[0]) for k in ("T_xy", "T_z", "theta")}
+    out = {f"theory_{k}": float(ds[k].values.reshape(-1)[0]) for k in QUANTITIES}
+    c = solve(int(N), float(r_p), float(L), float(e_p), float(e_w), str(drive), float(a), float(f), g=float(g),
+              model="corrected")
+    out.update(corr_T_xy=float(c.T_xy), corr_T_z=float(c.T_z), corr_theta=float(c.theta))
+    return out

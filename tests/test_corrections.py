@@ -247,15 +247,16 @@ def test_pair_geometry_against_monte_carlo(T_z):
 # ----------------------------------------------------------------------------- wall momentum
 def _wall_toy(e_w, lam, n, t_end, seed):
     """Toy: non-interacting particles in 1-D between walls at 0 and 1 (restitution e_w), velocities
-    redrawn from N(0, 1) at Poisson rate lam (a BGK 'gas'). Returns time-averaged <v^2> over the box,
-    wall hits per particle per time, with the number of hits."""
+    redrawn from N(0, 1) at Poisson rate lam (a BGK 'gas'). Returns the time-averaged <v^2> over the
+    box, wall hits per particle per time, the mean incoming |v| per hit, the number of hits and the
+    standard error of the sum-rule ratio (particles as independent samples)."""
     rng = np.random.default_rng(seed)
     x = rng.random(n)
     v = rng.standard_normal(n)
     t = np.zeros(n)
     tnext = rng.exponential(1 / lam, n)
     v2t = np.zeros(n)
-    hits = 0
+    hits, vin = np.zeros(n), np.zeros(n)
     live = np.ones(n, bool)
     while live.any():
         i = np.nonzero(live)[0]
@@ -268,24 +269,34 @@ def _wall_toy(e_w, lam, n, t_end, seed):
         t[i] += stop
         wall = (tw <= dt_r) & (t[i] < t_end)
         jw = i[wall]
-        hits += jw.size
+        hits[jw] += 1
+        vin[jw] += np.abs(v[jw])
         x[jw] = np.where(v[jw] > 0, 1.0, 0.0)
         v[jw] *= -e_w
         jr = i[~wall & (t[i] < t_end)]
         v[jr] = rng.standard_normal(jr.size)
         tnext[jr] = t[jr] + rng.exponential(1 / lam, jr.size)
         live[i] = t[i] < t_end
-    return v2t.sum() / (n * t_end), hits / (n * t_end), hits
+    mom = (1 + e_w) * vin                      # momentum given to the walls, per particle
+    ratio = mom.sum() / (2 * v2t.sum())
+    d = mom / mom.mean() - v2t / v2t.mean()    # delta method for the ratio of means
+    return v2t.sum() / (n * t_end), hits.sum() / (n * t_end), vin.sum() / hits.sum(), ratio, \
+        ratio * d.std(ddof=1) / math.sqrt(n)
 
 
-def test_wall_momentum_against_toy():
-    """Collisional limit (many redraws per crossing): wall hits = 2/(1+e_w) n sqrt(T/2pi) per wall,
-    with n and T the box averages; e_w = 0.7 makes the factor 1.176."""
-    e_w = 0.7
-    T_box, rate, hits = _wall_toy(e_w, lam=200.0, n=400, t_end=80.0, seed=11)
-    pred = 2 * math.sqrt(T_box / (2 * math.pi)) * 2 / (1 + e_w)     # two walls, n = 1 per unit length
-    assert abs(rate / pred - 1) < 4 / math.sqrt(hits) + 0.01
-    assert abs(rate / (pred * (1 + e_w) / 2) - 1) > 0.1            # without the factor: clearly off
+@pytest.mark.parametrize("e_w,lam", [(0.7, 1.0), (0.95, 0.6), (0.7, 5.0)])
+def test_wall_momentum_sum_rule_in_toy(e_w, lam):
+    """wall_momentum rests on the exact sum rule: the walls take up the box's kinetic stress,
+    (hit rate) (1 + e_w) <|v|>_in = 2 N <v^2>_box / L (1-D, two walls; here N = L = 1). With a
+    Gaussian incoming flux at T = <v^2>_box, <|v|>_in = sqrt(pi T/2) and the rate is 2/(1 + e_w) times
+    the Maxwellian estimate 2 n sqrt(T/2pi) -- the factor in granular.corrections."""
+    T_box, rate, vin, ratio, err = _wall_toy(e_w, lam, n=400, t_end=40.0, seed=11)
+    assert abs(ratio - 1) < 4 * err + 1e-3 and err < 0.02    # exact up to the finite run's statistics
+    maxwell = 2 * math.sqrt(T_box / (2 * math.pi))
+    gauss_in = 2 * T_box / ((1 + e_w) * math.sqrt(math.pi * T_box / 2))
+    assert gauss_in / maxwell == pytest.approx(2 / (1 + e_w), rel=1e-12)
+    fa = C.factors(0.18, 0.42, 50, 1.18e-3, 4.8e-2, 0.95, e_w, "triangle", 1e-3, 30.0, corrections=["wall_momentum"])
+    assert fa["Q_w"] == pytest.approx(2 / (1 + e_w), rel=1e-14)
 
 
 # ----------------------------------------------------------------------------- Enskog

@@ -221,6 +221,7 @@ for _fig in FIGS + VALIDITY_FIGS:
             pdf=report(f"{FIGURES}/{_fig}.pdf", caption=f"scripts/report/{_fig}.rst", category="Figures"),
             png=report(f"{FIGURES}/{_fig}.png", caption=f"scripts/report/{_fig}.rst", category="Figures"),
             data=f"{RESULTS}/figures/{_fig}.nc",
+            **({"md": report(f"{FIGURES}/VALIDITY.md", category="Summary")} if _fig == "validity" else {}),
         params:
             fig=_fig,
             plots=PLOTS,

@@ -127,3 +127,17 @@ def test_fig4_corrected_model_is_judged_from_n35_on():
     assert "at N ≥ 35: 4 agrees within errors: **agrees within errors**" in good
     assert "at every N:" in good and "2 disagrees" in good            # N = 10, T_xy and T_z
     assert "at N ≥ 35: 2 agrees within errors, 2 disagrees: **disagrees**" in bad
+
+
+def test_validity_markdown_marks_knudsen_points_and_judges_the_rest():
+    d = xr.Dataset(coords={"point": [0, 1, 2], "model": ["paper", "corrected"]})
+    d["scene"] = ("point", ["validity_a"] * 3)
+    d["N"] = ("point", [10.0, 100.0, 200.0])
+    d["pp_per_plate"] = ("point", [0.5, 3.0, 4.0])
+    for v in ("T_xy", "T_z"):
+        d[f"{v}_dev"] = (("model", "point"), [[-0.4, -0.2, -0.15], [0.3, 0.01, -0.07]])
+        d[f"{v}_dev_err"] = (("model", "point"), np.full((2, 3), 0.005))
+    md = SU.validity_markdown(d)
+    assert "| validity_a | 10 | 0.50 (K) |" in md and "| validity_a | 100 | 3.00 |" in md
+    assert "- corrected: outside the Knudsen regime, largest |deviation| 7.0%; 2 of 4 values within 5 %." in md
+    assert "- paper: outside the Knudsen regime, largest |deviation| 20.0%; 0 of 4 values within 5 %." in md

@@ -641,6 +641,7 @@ def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
         ("simulate", "results/test/runs/triangle/N15_rp1.18e-3_ep0.95_ew0.95_f30_a1e-3_L4.8e-2_g9.81.nc"),
         ("aggregate", "results/test/scenes/fig4.nc"),
         ("fig4", "results/test/paper_figures/fig4.pdf"), ("fig5", "results/test/paper_figures/fig5.pdf"),
+        ("fig6", "results/test/paper_figures/fig6.pdf"),
         ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
 
 

@@ -170,7 +170,8 @@ def pair_and_wall_factors(T_xy, T_z, N, r_p, L, e_p, g, active):
     def dp(ph):
         return 1 + Bz * (2 * ph * chi_cs(ph) + ph * ph * _dchi(ph))
     target = g * vp * N / (A * T_z)                   # p(phi0): P_zz(0) = N g / A
-    phi0 = optimize.brentq(lambda ph: p(ph) - target, 0.0, min(target, 0.5), xtol=1e-16, rtol=1e-15)
+    # p(phi) >= phi rises from 0 to oo on [0, 1): phi0 <= target (phi0 > ~0.5 is outside Enskog's range)
+    phi0 = optimize.brentq(lambda ph: p(ph) - target, 0.0, min(target, 1.0 - 1e-12), xtol=1e-16, rtol=1e-15)
     xs, ws = _GL
     ph = 0.5 * phi0 * (xs + 1.0)
     w = 0.5 * phi0 * ws
@@ -228,9 +229,12 @@ def solve(N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", co
     def res(v):
         q = fluxes(math.exp(v[0]), math.exp(v[1]), *args)
         return [(q["Q_in"] - q["Q_pp"] - q["Q_w"]) / q["Q_in"], (q["Q_in"] - q["Q_z"]) / q["Q_in"]]
-    sol = optimize.root(res, [math.log(r0.T_xy), math.log(r0.T_z)], method="hybr", options={"xtol": 1e-13})
-    T_xy, T_z = math.exp(sol.x[0]), math.exp(sol.x[1])
-    q = fluxes(T_xy, T_z, *args)
+    try:
+        sol = optimize.root(res, [math.log(r0.T_xy), math.log(r0.T_z)], method="hybr", options={"xtol": 1e-13})
+        T_xy, T_z = math.exp(sol.x[0]), math.exp(sol.x[1])
+        q = fluxes(T_xy, T_z, *args)
+    except (ValueError, OverflowError, ZeroDivisionError) as e:
+        raise T.TheoryError(f"corrected model: no solution found ({e})") from e
     resid = max(abs(q["Q_in"] - q["Q_pp"] - q["Q_w"]), abs(q["Q_in"] - q["Q_z"])) / q["Q_in"]
     u = T.plate_speed(drive, a, f)
     gm = float(T.gamma_of(T_z, u))

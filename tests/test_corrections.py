@@ -355,3 +355,18 @@ def test_enskog_profile_against_ode():
     a = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
     b = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut"))
     assert a[0] == pytest.approx(b[0], rel=2e-3) and a[1] == pytest.approx(b[1], rel=2e-3)
+
+
+def test_ingredients_identities():
+    """With plate_momentum the plate carries the weight: nu_plate <dp> = N g; the products of rate
+    and mean per collision give the fluxes; without it the barometric n(0) over-counts the momentum."""
+    N, T_xy, T_z = 50, 0.18, 0.42
+    q = T.fluxes(T_xy, T_z, N, **FIG4, model="corrected")
+    m = T.ingredients(T_xy, T_z, N, **FIG4, model="corrected")
+    assert m["nu_plate"] * m["dp_plate"] == pytest.approx(N * 9.81, rel=1e-12)
+    assert m["nu_plate"] * m["dE_plate"] == pytest.approx(q["Q_in"], rel=1e-12)
+    assert m["nu_wall"] * m["dE_wall"] == pytest.approx(q["Q_w"], rel=1e-12)
+    p = T.ingredients(T_xy, T_z, N, **FIG4, model="kinetic")
+    Mt, _ = C.plate_moments(float(T.gamma_of(T_z, T.plate_speed("triangle", 1e-3, 30.0))), "triangle")
+    assert p["nu_plate"] * p["dp_plate"] / (N * 9.81) == pytest.approx(Mt, rel=1e-12)
+    assert p["dE_wall"] == pytest.approx((1 - 0.95**2) * T_xy, rel=1e-12)   # eq. (12): (1 - e_w^2) T_xy per hit

@@ -9,7 +9,9 @@ paper's. Contents:
 * psi(gamma) of eq. (13): footnote [f3] (triangle) and the ballistic plate model it comes from,
   which also gives psi for the sine;
 * solvers: eq. (11) (elastic side walls), eqs. (4)+(5) (general), frequency matching (Fig. 3),
-  and :func:`theory_grid` (xarray predictions on a cartesian parameter grid).
+  and :func:`theory_grid` (xarray predictions on a cartesian parameter grid);
+* model variants: ``model='kinetic'`` (eq. 13 x sqrt 2) and ``model='corrected'`` (named, derived
+  corrections in granular.corrections; derivations in MODEL.md); ``model='paper'`` is the default.
 
 Reduction of the double integrals (eqs. 8, 10)
 ----------------------------------------------

@@ -43,11 +43,14 @@ def test_closed_forms_vs_mpmath():
         assert abs(a[0] / b[0] - 1) < 1e-25 and abs(a[1] / b[1] - 1) < 1e-25
 
 
-def test_vectorised_and_explicit_formula():
+def test_vectorised():
+    """Arrays give what scalars give. (F and G against their defining double integrals:
+    test_closed_forms_vs_adaptive_double_integral and test_closed_forms_vs_mpmath; comparing F
+    with F_closed_explicit, a copy of its own formula, tested nothing more.)"""
     th = np.linspace(0.01, 0.7, 50)
-    assert np.allclose(T.F(th, 0.5), T.F_closed_explicit(th, 0.5), rtol=1e-13, atol=0)
-    assert np.allclose(T.G(th), T.G_closed_explicit(th), rtol=1e-14, atol=0)
-    assert T.F(th, 0.5).shape == th.shape
+    assert T.F(th, 0.5).shape == th.shape and T.G(th).shape == th.shape
+    assert T.F(th, 0.5).tolist() == [float(T.F(float(x), 0.5)) for x in th]
+    assert T.G(th).tolist() == [float(T.G(float(x))) for x in th]
 
 
 def test_exact_anchors():
@@ -237,15 +240,66 @@ def test_match_frequency():
         T.solve(50, 1.18e-3, 2.265e-2, 0.9, 0.9, "triangle", 1e-3, 72.648).T_z, rel=1e-12)
 
 
-def test_flux_formulas():
-    # eq. (12), (13) with psi = 1 and eq. (8)/(10) at theta = 1 (isotropic Haff rate)
-    assert T.Q_w(2.0, 10, 0.1, 0.5) == pytest.approx(4 * 0.75 * 10 * 2**1.5 / (0.1 * math.sqrt(2 * math.pi)))
-    u = 4 * 1e-3 * 30
-    assert T.Q_in(0.3, 10, "triangle", 1e-3, 30, psi_model="unity") == pytest.approx(
-        2 * 10 * 9.81 * u**2 / math.sqrt(math.pi * 0.3))
-    assert T.plate_speed("sine", 1e-3, 30) == pytest.approx(math.pi * math.sqrt(2) * 0.03)
-    assert T.Q_pp(0.5, 0.5, 10, 1e-3, 0.1, 0.8) == pytest.approx(
-        (1 - 0.64) * 1e-2 * 9.81 * math.sqrt(math.pi * 0.5) * 4)
+def _plate_velocity(drive, a, f, n=200_000):
+    """Plate velocity over one period, by differentiating the drive's position numerically
+    (sine: a sin(2 pi f t); triangle: between -a and a at constant speed)."""
+    ph = np.arange(n + 1) / n                     # the triangle's corners (0, 1/2) fall on nodes
+    z = a * np.sin(2 * math.pi * ph) if drive == "sine" else a * (1 - 4 * np.abs(ph - 0.5))
+    return np.diff(z) * n * f                     # at mid-intervals: exact for the triangle
+
+
+@pytest.mark.parametrize("drive", ["sine", "triangle"])
+def test_plate_speed_is_the_rms_plate_velocity(drive):
+    """u of eq. (13) against the mean square of the drive's velocity, <V_b^2> = u^2."""
+    a, f = 1e-3, 30.0
+    v = _plate_velocity(drive, a, f)
+    assert T.plate_speed(drive, a, f) == pytest.approx(math.sqrt(np.mean(v ** 2)), rel=1e-6)
+    if drive == "sine":            # the peak speed a w, a plausible slip, is 41 % off
+        assert 2 * math.pi * a * f != pytest.approx(math.sqrt(np.mean(v ** 2)), rel=0.1)
+
+
+def test_Q_w_is_the_wall_flux_of_a_maxwellian():
+    """Eq. (12) against quadrature: 4 walls of width L see the column of N / L^2 per unit floor
+    area; each hit at normal speed v loses (1 - e_w^2) v^2 / 2 at the rate v f(v), f = N(0, T_xy)."""
+    from scipy import integrate
+    T_xy, N, L, e_w = 2.0, 10, 0.1, 0.5
+    f = lambda v: math.exp(-v * v / (2 * T_xy)) / math.sqrt(2 * math.pi * T_xy)  # noqa: E731
+    per_area = integrate.quad(lambda v: v * f(v) * 0.5 * (1 - e_w ** 2) * v * v, 0, np.inf, epsrel=1e-13)[0]
+    assert T.Q_w(T_xy, N, L, e_w) == pytest.approx(4 * L * (N / L ** 2) * per_area, rel=1e-12)
+
+
+def test_Q_pp_isotropic_limit_is_the_dilute_cooling_rate():
+    """theta = 1 (isotropic Maxwellian): eq. (10) must equal the dilute homogeneous loss rate,
+    (n omega / 2)(1 - e_p^2) T per volume with omega = 4 n sigma^2 sqrt(pi T) and (1 - e_p^2) T
+    lost per collision, integrated over the barometric column (quadrature; no F or G used)."""
+    from scipy import integrate
+    T_z, N, r_p, L, e_p, g = 0.5, 10, 1e-3, 0.1, 0.8, 9.81
+    sig = 2 * r_p
+    col = integrate.quad(lambda z: math.exp(-g * z / T_z), 0, np.inf, epsrel=1e-13)[0]
+    n = lambda z: N / (L ** 2 * col) * math.exp(-g * z / T_z)  # noqa: E731
+    rate = lambda z: 0.5 * n(z) * 4 * n(z) * sig ** 2 * math.sqrt(math.pi * T_z) * (1 - e_p ** 2) * T_z  # noqa: E731
+    ref = L ** 2 * integrate.quad(rate, 0, np.inf, epsrel=1e-13)[0]
+    assert float(T.Q_pp(T_z, T_z, N, r_p, L, e_p, g)) == pytest.approx(ref, rel=1e-12)
+
+
+@pytest.mark.parametrize("drive", ["sine", "triangle"])
+def test_Q_in_small_amplitude_limit(drive):
+    """psi = 1 (a -> 0): the plate's input is the rate of plate hits of the barometric gas,
+    L^2 n(0) int c f(c) dc, times the mean gain per hit, averaged over the plate phase with the
+    weight of the approach speed c + V_b (quadrature over the drive's numerical velocity). That
+    is qin_model='kinetic'; the printed eq. (13) is 1/sqrt(2) of it (test_qin_kinetic_variant)."""
+    from scipy import integrate
+    T_z, N, a, f, g = 0.3, 10, 1e-3, 30.0, 9.81
+    v = _plate_velocity(drive, a, f)
+    fc = lambda c: math.exp(-c * c / (2 * T_z)) / math.sqrt(2 * math.pi * T_z)  # noqa: E731
+    col = integrate.quad(lambda z: math.exp(-g * z / T_z), 0, np.inf, epsrel=1e-13)[0]
+    hits = N / col * integrate.quad(lambda c: c * fc(c), 0, np.inf, epsrel=1e-13)[0]
+    c = 10.0 * np.abs(v).max()                     # any arrival faster than the plate gives the same gain
+    gain = np.mean((c + v) * (2 * v ** 2 + 2 * v * c)) / np.mean(c + v)
+    q = float(T.Q_in(T_z, N, drive, a, f, g, psi_model="unity", qin_model="kinetic"))
+    assert q == pytest.approx(hits * gain, rel=1e-5)
+    # the reference tells the printed prefactor from the kinetic one
+    assert float(T.Q_in(T_z, N, drive, a, f, g, psi_model="unity")) != pytest.approx(hits * gain, rel=0.1)
 
 
 # ----------------------------------------------------------------------------- CLI and grid

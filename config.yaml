@@ -32,8 +32,8 @@ paths:
 plots:
   min_count_frac: 1.0e-3    # fig1: hide z bins with n(z) < 1e-3 max n
   max_rel_err: 0.1          # fig1: ... or with relative error of T_z(z) above 10 %
-  n_sigma_agree: 3.0        # COMPARISON.md: agreement within 3 standard errors ...
-  rel_tol_agree: 0.05       # ... or within 5 % (the dilute model's own accuracy)
+  n_sigma_agree: 3.0        # COMPARISON.md: "agrees within errors" within 3 standard errors;
+  rel_tol_agree: 0.05       # beyond, "agrees within the model's accuracy" up to 5 %, else "disagrees"
 
 defaults:
   physics: {g: 9.81, boundary: box}

@@ -58,6 +58,20 @@ def test_judge_generates_the_text_and_flags_a_failed_check():
     assert not rec.passed
 
 
+def _each_check_can_fail(checks_fn, good, wrong):
+    """checks_fn(good) passes; each (key, bad value) of ``wrong`` makes at least one check FAIL;
+    together they fail every judged check (so no check of the case is one that cannot fail)."""
+    cs = checks_fn(good)
+    assert CK.all_pass(cs), [(c["name"], CK.status(c)) for c in cs]
+    failed = set()
+    for key, bad in wrong:
+        out = checks_fn({**good, key: bad})
+        names = {c["name"] for c in out if CK.status(c) == "FAIL"}
+        assert names, (key, bad)
+        failed |= names
+    assert failed == {c["name"] for c in cs if c["op"] != "info"}
+
+
 @pytest.mark.parametrize("e_p", [0.3, 0.5])
 def test_collapse_bed_theta_vs_guard_threshold(e_p):
     r = run(f"collapse_bed_ep{e_p}")
@@ -66,11 +80,31 @@ def test_collapse_bed_theta_vs_guard_threshold(e_p):
     assert abs(m["theta_change_sigma"]) < 4                      # t_c -> t_c/10 does not move theta
     assert m["budget_residual_rel"] < 1e-10
     assert r.n_plate_fix == 0 and r.passed
+    assert r.expected.endswith(CK.expected_text(S.collapse_bed_checks(m)))
+
+
+def test_collapse_bed_checks_can_fail():
+    good = {"n_not_t_sample": 0, "n_nonfinite": 0, "budget_residual_rel": 1e-15, "plate_fix": 0, "sigma_max": 0.2,
+            "theta_change_sigma": 0.5, "guard_fraction_1e-7": 1e-3, "guard_fraction_1e-8": 1e-4}
+    _each_check_can_fail(S.collapse_bed_checks, good, [
+        ("n_not_t_sample", 1), ("n_nonfinite", 1), ("budget_residual_rel", 1e-8), ("plate_fix", 1),
+        ("sigma_max", 0.1), ("theta_change_sigma", -4.5)])
 
 
 def test_no_dissipation_is_diagnosed():
     r = run("no_dissipation")
     assert r.passed and "no_steady_state" in r.outcome
+    assert r.metrics["energy_gain_rel"] >= 0.5 and r.metrics["Q_dissipated"] == 0.0
+
+
+def test_no_dissipation_checks_can_fail():
+    good = {"stop_reason": "no_steady_state", "sim_time_s": 300.0, "t_sample": 2000.0, "steady_state": 0,
+            "energy_gain_rel": 2.0, "Q_dissipated": 0.0, "budget_residual_rel": 1e-16, "plate_fix": 0}
+    _each_check_can_fail(S.no_dissipation_checks, good, [
+        ("stop_reason", "t_sample"), ("steady_state", 1), ("energy_gain_rel", 0.1), ("Q_dissipated", 1e-6),
+        ("budget_residual_rel", 1e-6), ("plate_fix", 1)])
+    # ran to the end of t_sample although flagged as a runaway: not the expected early stop
+    assert not CK.all_pass(S.no_dissipation_checks({**good, "sim_time_s": 2000.0}))
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +196,16 @@ def test_near_1d_column():
     r = run("column_1d")
     assert r.metrics["kxy_dev"] < 1e-12 and r.metrics["min_pair_gap"] > -S.OVERLAP_TOL
     assert r.n_guard_tc > 0                 # 1D inelastic collapse: the guard has to act
-    assert r.passed
+    assert abs(r.metrics["n_wall_1"] - r.metrics["n_wall_1_analytic"]) <= 1       # the +-1 the text states
+    assert r.passed and "TC guard actions" in r.expected
+
+
+def test_column_1d_checks_can_fail():
+    good = {"min_pair_gap": -1e-15, "min_wall_gap": 0.0, "min_plate_gap": 1e-18, "state_finite": True, "plate_fix": 0,
+            "guard_tc": 1000, "kxy_dev": 0.0, "n_wall_1": 1060, "n_wall_1_analytic": 1060, "ok_1": True}
+    _each_check_can_fail(S.column_1d_checks, good, [
+        ("min_pair_gap", -1e-6), ("min_wall_gap", -1e-6), ("min_plate_gap", -1e-9), ("state_finite", False),
+        ("plate_fix", 1), ("guard_tc", 0), ("kxy_dev", 1e-10), ("n_wall_1", 1062), ("ok_1", False)])
 
 
 def test_walls_ew0():
@@ -197,8 +240,33 @@ def test_tall_flight_with_many_wall_hits_keeps_particle_on_plate():
 def test_long_elastic_short_version():
     r = run("long_elastic")
     m = r.metrics
-    assert r.n_events >= 2e6
-    assert m["energy_dev"] < m["energy_tol"] and m["min_pair_gap"] > -S.OVERLAP_TOL and r.passed
+    assert r.n_events >= S.LONG_ELASTIC_EVENTS["quick"]
+    assert abs(m["drift_per_event_eps"]) <= S.DRIFT_ULPS and m["min_pair_gap"] > -S.OVERLAP_TOL and r.passed
+    assert m["drift_err_eps"] <= S.DRIFT_ULPS / 3          # the drift check is conclusive at this length
+
+
+def _energy_walk(n_blocks, step_eps, drift_eps, events_per_block=1000, seed=1):
+    """E/E0 - 1 of a round-off random walk (step_eps x eps per event) with a drift per event."""
+    eps = np.finfo(float).eps
+    rng = np.random.default_rng(seed)
+    n = events_per_block * np.arange(n_blocks + 1)
+    steps = rng.normal(0.0, step_eps * eps * math.sqrt(events_per_block), n_blocks)
+    x = np.r_[0.0, np.cumsum(steps)] + drift_eps * eps * n
+    return n, x, float(np.abs(x).max())
+
+
+def test_energy_drift_checks_catch_a_drift_and_a_large_walk():
+    """A round-off walk (0.05 eps per event, as measured) passes; a drift of 2 x DRIFT_ULPS per
+    event fails the drift check; a walk 1000 x round-off breaks the sqrt(n) envelope."""
+    ok = S.energy_drift_checks(*_energy_walk(2000, 0.05, 0.0))
+    assert [CK.status(c) for c in ok] == ["pass", "pass", "info"]
+    assert ok[2]["value"] == pytest.approx(0.05, rel=0.1)        # the step is recovered from the increments
+    drift = S.energy_drift_checks(*_energy_walk(2000, 0.05, 2 * S.DRIFT_ULPS))
+    assert CK.status(drift[0]) == "FAIL"
+    walk = S.energy_drift_checks(*_energy_walk(2000, 1000.0, 0.0))
+    assert CK.status(walk[1]) == "FAIL"
+    # too short to decide a drift of the tolerance's size: inconclusive, never a pass
+    assert CK.status(S.energy_drift_checks(*_energy_walk(3, 50.0, 0.0, events_per_block=10))[0]) == "inconclusive"
 
 
 # ============================================================================= theory
@@ -206,6 +274,39 @@ def test_FG_limits_vs_mpmath():
     r = run("theory_FG_limits")
     for k in ("G", "F", "F1", "h", "K"):
         assert r.metrics[f"worst_{k}"] < 1e-13, k
+    assert r.passed
+
+
+def test_theory_case_checks_can_fail():
+    """Each theory case's checks, fed one deliberately wrong number at a time."""
+    fg = {**{f"worst_{k}": 3e-16 for k in ("G", "F", "F1", "h", "K")}, "G0_err": 0.0, "F0_err": 0.0}
+    _each_check_can_fail(S.fg_limits_checks, fg, [*[(f"worst_{k}", 1e-12) for k in ("G", "F", "F1", "h", "K")],
+                                                  ("worst_G", math.inf), ("G0_err", 2e-16), ("F0_err", 1e-14)])
+    pr = {"n_nonfinite": 0, "n_out_of_bounds": 0, "max_dlnpsi": 1.0, "tri_vs_mp": 4e-16, "psi_1e12_minus_1": 0.0,
+          "n_bad_gamma_accepted": 0, "drive_named": 1}
+    _each_check_can_fail(S.psi_range_checks, pr, [("n_nonfinite", 1), ("n_out_of_bounds", 1), ("max_dlnpsi", 2.5),
+                                                  ("tri_vs_mp", 1e-13), ("psi_1e12_minus_1", 1e-14),
+                                                  ("n_bad_gamma_accepted", 1), ("drive_named", 0)])
+    te = {"worst_theta_rel": 5e-16, "worst_delta_rel": 5e-16, "theta1_err": 0.0}
+    _each_check_can_fail(S.theta_ep_checks, te, [("worst_theta_rel", 1e-13), ("worst_delta_rel", 1e-9),
+                                                 ("theta1_err", 1e-16)])
+    sv = {"n_failed": 0, "worst_residual": 4e-15, "worst_vs_mp": 2e-15, "n_ew1_not_eq11": 0, "worst_scaling_ew1": 2e-16,
+          "worst_weak_ew0_vs_eq11": 0.0, "n_strong_ew0_not_below": 0}
+    _each_check_can_fail(S.solver_checks, sv, [("n_failed", 1), ("worst_residual", 1e-11), ("worst_vs_mp", 1e-10),
+                                               ("n_ew1_not_eq11", 1), ("worst_scaling_ew1", 1e-11),
+                                               ("worst_weak_ew0_vs_eq11", 1e-8), ("n_strong_ew0_not_below", 1)])
+
+
+def test_psi_mc_is_sized_to_its_tolerance_and_catches_a_wrong_psi():
+    """The MC size gives a standard error of PSI_MC_ERR x the tolerance; at that size a psi 3 %
+    off (the size of psi(3) - 1, i.e. the unity model) fails, and an undersized MC is inconclusive."""
+    n = S.psi_mc_sample_size(0.6)
+    assert 0.6 / math.sqrt(n) == pytest.approx(S.PSI_MC_ERR * S.PSI_MC_TOL, rel=1e-3)
+    err = S.PSI_MC_ERR * S.PSI_MC_TOL
+    row = ("sine", 3.0, 1.0, err, 1.0, n)
+    assert CK.status(S.psi_mc_checks([row])[0]) == "pass"
+    assert CK.status(S.psi_mc_checks([("sine", 3.0, 1.03, err, 1.0, n)])[0]) == "FAIL"
+    assert CK.status(S.psi_mc_checks([("sine", 3.0, 1.0, 0.01, 1.0, 100)])[0]) == "inconclusive"
 
 
 def test_FG_finite_for_tiny_theta():
@@ -232,7 +333,8 @@ def test_psi_range():
 
 def test_psi_against_independent_monte_carlo():
     r = run("theory_psi_mc")
-    assert all(abs(v) < 4 for v in r.metrics.values()) and r.passed
+    assert r.passed and all(CK.status(c) == "pass" for c in r.checks)
+    assert all(v <= S.PSI_MC_TOL / 3 for k, v in r.metrics.items() if k.endswith("_rel_err"))
 
 
 def test_theta_of_e_p_vs_mpmath():
@@ -253,6 +355,29 @@ def test_cli_bad_input(tmp_path, name, override, key):
     assert code == 2, err
     assert S.names_parameter(err.strip().splitlines()[-1], key), err
     assert not exists and not list(tmp_path.iterdir())
+
+
+def test_bad_input_checks_can_fail():
+    """The cli_* and config_* checks on what a wrong exit, message or output would give."""
+    good = S.bad_cli_checks(2, "error: invalid parameter 'e_p': restitution", "e_p", False, [])
+    assert CK.all_pass(good)
+    for bad in (S.bad_cli_checks(1, "error: invalid parameter 'e_p'", "e_p", False, []),
+                S.bad_cli_checks(2, "error: invalid parameter 'e_w'", "e_p", False, []),
+                S.bad_cli_checks(2, "error: --e-p", "e_p", True, []),
+                S.bad_cli_checks(2, "error: --e-p", "e_p", False, ["run.nc.tmp"])):
+        assert not CK.all_pass(bad)
+    ok = S.bad_config_checks(1, "On instance['e_p']", "e_p", False, [])
+    assert CK.all_pass(ok)
+    for bad in (S.bad_config_checks(0, "On instance['e_p']", "e_p", False, []),
+                S.bad_config_checks(1, "", "e_p", False, []),
+                S.bad_config_checks(1, "On instance['e_p']", "e_p", True, []),
+                S.bad_config_checks(1, "On instance['e_p']", "e_p", False, ["results/x.nc"])):
+        assert not CK.all_pass(bad)
+
+
+def test_cli_case_states_its_checks():
+    r = run("cli_restitution")
+    assert r.passed and r.expected.startswith("simulate.py --e-p 1.5: exit code - 2")
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ in a forked child process under a wall-clock guard, so even a kernel that never 
 cannot be interrupted) becomes a failed row, not a hung job.
 
 Levels: ``quick`` (seconds; the CI tests and the tiny workflow config) and ``full`` (the
-``stability`` scene of config.yaml; the long elastic run with 1e8 events lives only there).
+``stability`` scene of config.yaml). Each case's run length is what its checks need (e.g.
+``energy_drift_checks``, ``psi_mc_sample_size``, ``GAIN_REL_ERR``).
 
 Library code: no snakemake import. Entry points: ``scripts/stability.py`` (one case, or the
 summary), ``scripts/render_stability.py`` (paper_figures/STABILITY.md).
@@ -408,6 +409,20 @@ def case_collapse_hcs(level, e_p):
     return rec
 
 
+def collapse_bed_checks(m):
+    """The expectation of collapse_bed from its measured numbers (``m``: the case's metrics)."""
+    return [CK.check("runs not ending at t_sample (stop_reason, t_c and t_c/10)", m["n_not_t_sample"], 0, op="<=",
+                     unit="count"),
+            CK.check("non-finite outputs (both runs)", m["n_nonfinite"], 0, op="<=", unit="count", kind="bookkeeping"),
+            CK.check("budget residual (Q_in - Q_pp - Q_w - dE/dt)/Q_in, worse run", m["budget_residual_rel"], 1e-10,
+                     op="<=", kind="bookkeeping"),
+            CK.check("plate_fix (both runs)", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+            CK.check("local solid fraction sigma_max (dense bed)", m["sigma_max"], 0.15, op=">="),
+            CK.check("theta(t_c/10) - theta(t_c), in combined sigma", m["theta_change_sigma"], 4.0),
+            CK.check("TC guard actions per pair collision, t_c = 1e-7", m["guard_fraction_1e-7"], 0, op="info"),
+            CK.check("TC guard actions per pair collision, t_c = 1e-8", m["guard_fraction_1e-8"], 0, op="info")]
+
+
 def case_collapse_bed(level, e_p):
     """Dense driven bed on the plate (local solid fraction ~0.2), theta at t_c and t_c / 10."""
     from .params import Diagnostics, Physics, RunControl
@@ -415,9 +430,6 @@ def case_collapse_bed(level, e_p):
     ph = Physics(N=N, e_p=e_p, e_w=1.0)                 # fig1a geometry: sine 72.648 Hz, a = 1 mm
     tw, ts = (5.0, 100.0) if level == "full" else (1.0, 4.0)
     rec = Record(case=f"collapse_bed_ep{e_p}", group="engine")
-    rec.expected = ("no hang, stop_reason t_sample, finite outputs, budget bookkeeping exact (< 1e-10), "
-                    "plate_fix 0, local solid fraction >= 0.15; guard counts reported; dividing t_c by 10 changes "
-                    "theta by less than 4 combined standard errors")
     out = {}
     for tc in (T_C_DEFAULT, T_C_DEFAULT / 10):
         ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=2e-3, seed=3, t_c=tc, max_cpu_s=300, progress_s=0)
@@ -430,25 +442,40 @@ def case_collapse_bed(level, e_p):
     A, B = a.attrs, b.attrs
     fr = A["n_guard_tc"] / max(A["n_collisions_pp"], 1)
     frb = B["n_guard_tc"] / max(B["n_collisions_pp"], 1)
-    fin = _finite_outputs(a)[0] and _finite_outputs(b)[0]
     res = _nmax(abs(A["budget_residual_rel"]), abs(B["budget_residual_rel"]))
-    rec.passed = bool(fin and A["stop_reason"] == "t_sample" and B["stop_reason"] == "t_sample" and res < 1e-10
-                      and A["n_plate_fix"] == 0 and B["n_plate_fix"] == 0 and A["sigma_max"] >= 0.15
-                      and abs(dsig) < 4)
+    rec.metrics = {"theta_1e-7": ta, "theta_err_1e-7": ea, "theta_1e-8": tb, "theta_err_1e-8": eb,
+                   "theta_change_sigma": dsig, "guard_tc_1e-7": A["n_guard_tc"], "guard_tc_1e-8": B["n_guard_tc"],
+                   "guard_fraction_1e-7": fr, "guard_fraction_1e-8": frb, "sigma_max": A["sigma_max"],
+                   "budget_residual_rel": res, "plate_fix": A["n_plate_fix"] + B["n_plate_fix"],
+                   "n_not_t_sample": int(A["stop_reason"] != "t_sample") + int(B["stop_reason"] != "t_sample"),
+                   "n_nonfinite": len(_finite_outputs(a)[1]) + len(_finite_outputs(b)[1])}
     rec.outcome = (f"N={N}, sigma_max={A['sigma_max']:.3f}, {A['n_collisions_pp']} pp collisions; theta = "
                    f"{ta:.4f}+-{ea:.4f} (t_c=1e-7) vs {tb:.4f}+-{eb:.4f} (t_c=1e-8): change {tb - ta:+.4f} = "
                    f"{dsig:+.2f} sigma; guard fraction {fr:.2e} vs {frb:.2e}; stop {A['stop_reason']}/{B['stop_reason']}")
+    rec.judge(collapse_bed_checks(rec.metrics), f"no hang; N = {N}, e_p = {e_p}, fig1a plate")
     rec.conservation = f"budget residual {_g(res)} (Q_in - Q_pp - Q_w - dE/dt over Q_in)"
     rec.overlap = "n/a (simulate() does not expose the state; see collapse_hcs, column_1d)"
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
     rec.guards += f" (t_c=1e-8: TC {B['n_guard_tc']}, stick {B['n_guard_stick']}, plate_fix {B['n_plate_fix']})"
     rec.n_events = A["n_events"] + B["n_events"]
     rec.cpu_s = ca + cb
-    rec.metrics = {"theta_1e-7": ta, "theta_err_1e-7": ea, "theta_1e-8": tb, "theta_err_1e-8": eb,
-                   "theta_change_sigma": dsig, "guard_tc_1e-7": A["n_guard_tc"], "guard_tc_1e-8": B["n_guard_tc"],
-                   "guard_fraction_1e-7": fr, "guard_fraction_1e-8": frb, "sigma_max": A["sigma_max"],
-                   "budget_residual_rel": res}
     return rec
+
+
+def no_dissipation_checks(m):
+    """The expectation of no_dissipation from its measured numbers (the case's metrics)."""
+    from .run import RUNAWAY_FACTOR
+    return [CK.check(f"stopped as no_steady_state before t_sample (kinetic energy up > {RUNAWAY_FACTOR:g}x, "
+                     "quarters rising)", int(m["stop_reason"] == "no_steady_state" and m["sim_time_s"] < m["t_sample"]),
+                     1, op=">=", unit="count"),
+            CK.check("flagged steady_state", int(bool(m["steady_state"])), 0, op="<=", unit="count"),
+            # a steady 20-sphere gas fluctuates by ~sqrt(2/3N) = 0.2 of its energy: 0.5 is well above that
+            CK.check("energy gained over the sample / mean energy", m["energy_gain_rel"], 0.5, op=">="),
+            CK.check("|Q_pp| + |Q_w| [W] (nothing dissipates)", m["Q_dissipated"], 0.0, op="<=", unit="W",
+                     kind="bookkeeping"),
+            CK.check("budget residual (all input goes into dE/dt)", m["budget_residual_rel"], 1e-10,
+                     kind="bookkeeping"),
+            CK.check("plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
 
 
 def case_no_dissipation(level):
@@ -459,21 +486,23 @@ def case_no_dissipation(level):
     ds, c = _simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
     rec = Record(case="no_dissipation", group="engine")
-    rec.expected = "e_p = e_w = 1 on a driven plate: energy grows; stop_reason no_steady_state, steady_state false"
     tr = ds["trace_theta"].values
-    rec.passed = bool(A["stop_reason"] == "no_steady_state" and not A["steady_state"] and A["sim_time_s"] < 2000.0
-                      and A["n_plate_fix"] == 0 and abs(A["budget_residual_rel"]) < 1e-10
-                      and float(ds.Q_pp) == 0.0 and float(ds.Q_w) == 0.0)
+    # mean energy per unit mass: kinetic N (T_xy + T_z/2) plus potential N T_z (barometric <g z> = T_z)
+    e_mean = ph.N * (float(ds.T_xy_mean) + 1.5 * float(ds.T_z_mean))
+    rec.metrics = {"sim_time_s": A["sim_time_s"], "t_sample": ctrl.t_sample, "stop_reason": A["stop_reason"],
+                   "steady_state": int(bool(A["steady_state"])), "T_z_mean": float(ds.T_z_mean), "dEdt": float(ds.dEdt),
+                   "Q_in": float(ds.Q_in), "budget_residual_rel": A["budget_residual_rel"],
+                   "energy_gain_rel": float(ds.dEdt) * A["sim_time_s"] / e_mean,
+                   "Q_dissipated": abs(float(ds.Q_pp)) + abs(float(ds.Q_w)), "plate_fix": A["n_plate_fix"],
+                   "theta_trace_last": float(tr[-1]) if tr.size else math.nan}
     rec.outcome = (f"stop {A['stop_reason']} after {A['sim_time_s']:.0f} s simulated, steady_state "
-                   f"{bool(A['steady_state'])}; T_z mean {float(ds.T_z_mean):.3g} m2/s2; Q_in {float(ds.Q_in):.3g} W, "
-                   f"Q_pp = Q_w = {float(ds.Q_pp):.3g}")
+                   f"{bool(A['steady_state'])}; energy gained {rec.metrics['energy_gain_rel']:.3g} x its mean; T_z mean "
+                   f"{float(ds.T_z_mean):.3g} m2/s2; Q_in {float(ds.Q_in):.3g} W, Q_pp = Q_w = {float(ds.Q_pp):.3g}")
+    rec.judge(no_dissipation_checks(rec.metrics), "e_p = e_w = 1 on a driven plate: the energy grows")
     rec.conservation = f"budget residual {_g(A['budget_residual_rel'])} (all input goes into dE/dt)"
     _set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
     rec.n_events = A["n_events"]
     rec.cpu_s = c
-    rec.metrics = {"sim_time_s": A["sim_time_s"], "T_z_mean": float(ds.T_z_mean), "dEdt": float(ds.dEdt),
-                   "Q_in": float(ds.Q_in), "budget_residual_rel": A["budget_residual_rel"],
-                   "theta_trace_last": float(tr[-1]) if tr.size else math.nan}
     return rec
 
 
@@ -603,8 +632,8 @@ def case_strong_shaking(level, f):
     1e4 s run give an integrated autocorrelation time of ~10-16 s (converged only for blocks
     >= 200 s), and the start takes ~200 s to settle. With the earlier 300 s sample the blocking
     error of a 150 s half was 2.7 times too small (8.5 against a spread of 23 m2/s2 between half
-    means), so the halves test failed for want of statistics: hence a 300 s warm-up and a 4000 s
-    sample, sampled every 10 ms."""
+    means), so the halves test failed for want of statistics: hence a 300 s warm-up. The sample
+    length is set by the gain check (see below)."""
     from . import theory as T
     from .params import Diagnostics, Physics, RunControl
     ph = Physics(N=20, e_p=0.9, e_w=1.0, f=f, a=1e-3)
@@ -612,7 +641,7 @@ def case_strong_shaking(level, f):
         tw, ts, dt = 10.0, 10.0, 2e-3
     else:
         # sample lengths for a gain error of <= GAIN_REL_ERR (1 %): rel. error = gamma/(sqrt(2 psi^2 n_plate)),
-        # measured: 7500 s give 0.98 % at Gamma 161, 21000 s gave 1.05 % at Gamma 1600 (26000 s: 0.94 %); samples every
+        # measured: 7500 s give 0.98 % at Gamma 161, 21000 s gave 1.05 % at Gamma 1600, 26000 s 0.92 %; samples every
         # 20 / 50 ms keep the sample array below ~4e5 rows (T_z correlates over seconds here)
         tw, ts, dt = (300.0, 26000.0, 5e-2) if f > 500 else (60.0, 7500.0, 2e-2)
     ctrl = RunControl(t_warmup=tw, t_sample=ts, dt_sample=dt, seed=5, max_cpu_s=600, progress_s=0)
@@ -796,17 +825,37 @@ def case_single_sine_qin(level):
     m, s = float(gains.mean()), float(gains.std(ddof=1) / math.sqrt(n))
     dev = (m - ref) / s
     rec = Record(case="single_sine_qin", group="engine")
-    rec.expected = ("N = 1, sine plate f = 5 kHz, a = 1 um: one plate hit per trial; mean energy gain per hit = "
-                    "2 a^2 w^2 (small-amplitude result) within 4 standard errors")
-    rec.passed = bool(np.all(nhits == 1) and abs(dev) < 4 and np.isfinite(gains).all())
     rec.outcome = (f"{n} trials (random plate phase), hits per trial {nhits.min()}..{nhits.max()}; "
                    f"<gain> / (2 a^2 w^2) = {m / ref:.4f} +- {s / ref:.4f} ({dev:+.2f} sigma)")
+    rec.judge([CK.check("trials with other than one plate hit", int(np.count_nonzero(nhits != 1)), 0, op="<=",
+                        unit="count"),
+               CK.check("non-finite gains", int(np.count_nonzero(~np.isfinite(gains))), 0, op="<=", unit="count"),
+               CK.check("mean gain per hit / (2 a^2 w^2) - 1 (small-amplitude result), in standard errors", dev, 4.0)],
+              "N = 1, sine plate f = 5 kHz, a = 1 um, arrival at 3.5 a w")
     rec.conservation = "n/a (energy input measured)"
     rec.guards = "n/a"
     rec.cpu_s = cpu
     rec.n_events = int(n * 2)
     rec.metrics = {"gain_ratio": m / ref, "gain_ratio_err": s / ref, "dev_sigma": dev, "trials": n}
     return rec
+
+
+def column_1d_checks(m):
+    """The expectation of column_1d from its measured numbers (the case's metrics)."""
+    return [CK.check("N = 10: min pair gap / 2 r_p", m["min_pair_gap"], -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+            CK.check("N = 10: min wall gap / r_p (centres inside the walls)", m["min_wall_gap"], -OVERLAP_TOL, op=">=",
+                     kind="bookkeeping"),
+            CK.check("N = 10: min centre height above r_p + plate [m]", m["min_plate_gap"], -PLATE_TOL, op=">=",
+                     unit="m", kind="bookkeeping"),
+            CK.check("N = 10: non-finite states or samples", int(not m["state_finite"]), 0, op="<=", unit="count",
+                     kind="bookkeeping"),
+            CK.check("N = 10: plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+            CK.check("N = 10: TC guard actions (1D inelastic collapse: the guard must act)", m["guard_tc"], 1, op=">=",
+                     unit="count"),
+            CK.check("N = 1 elastic: max |T_xy/T_xy0 - 1|", m["kxy_dev"], 1e-12, op="<="),
+            CK.check("N = 1 elastic: wall hits - analytic", m["n_wall_1"] - m["n_wall_1_analytic"], 1, unit="count"),
+            CK.check("N = 1 elastic: states with an overlap or outside the walls", int(not m["ok_1"]), 0, op="<=",
+                     unit="count", kind="bookkeeping")]
 
 
 def case_column_1d(level):
@@ -844,23 +893,22 @@ def case_column_1d(level):
     c1n = _counts(st1)
     t1 = st1.now
     gap = L - 2 * r
-    n_wall_exp = int(t1 * abs(v0[0, 0]) / gap) + int(t1 * abs(v0[0, 1]) / gap)
+    # from the centre, the first hit comes after gap/2 and then one every gap/|v|, per direction
+    n_wall_exp = sum(int(math.floor(t1 * abs(v) / gap + 0.5)) for v in v0[0, :2])
     rec = Record(case="column_1d", group="engine")
-    rec.expected = ("L = 2 r_p (1 + 1e-3), N = 10, e_p = e_w = 0.5, driven: no hang within the CPU budget, no overlap, "
-                    "every centre inside the walls, finite; guards counted. N = 1 elastic: T_xy invariant (< 1e-12), "
-                    "wall hits as analytic (+-2)")
-    rec.passed = bool(wc.ok() and wc1.ok() and cnt["n_plate_fix"] == 0 and kdev < 1e-12
-                      and abs(c1n["n_wall"] - n_wall_exp) <= 2)
+    rec.metrics = {"sim_time_s": sim, "n_pp": cnt["n_pp"], "kxy_dev": kdev, "n_wall_1": c1n["n_wall"],
+                   "n_wall_1_analytic": n_wall_exp, "guard_tc": cnt["n_guard_tc"], "plate_fix": cnt["n_plate_fix"],
+                   "ok_1": bool(wc1.ok()), **wc.metrics()}
     rec.outcome = (f"N=10: {sim:.1f} s simulated in {cpu:.1f} CPU s, {cnt['n_pp']} pair, {cnt['n_wall']} wall, "
-                   f"{cnt['n_plate']} plate collisions; N=1: {c1n['n_wall']} wall hits in {t1:.2f} s (analytic "
-                   f"{n_wall_exp})")
+                   f"{cnt['n_plate']} plate collisions, TC guard {cnt['n_guard_tc']}; N=1: {c1n['n_wall']} wall hits "
+                   f"in {t1:.2f} s (analytic {n_wall_exp})")
+    rec.judge(column_1d_checks(rec.metrics),
+              f"no hang in {cpu_budget:g} CPU s; L = 2 r_p (1 + 1e-3), N = 10, e_p = e_w = 0.5, driven; N = 1 elastic")
     rec.conservation = f"N=1: max |T_xy/T_xy0 - 1| = {_g(kdev)}"
     rec.overlap = "N=10: " + wc.text() + " | N=1: " + wc1.text()
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = cnt["n_events"] + c1n["n_events"]
     rec.cpu_s = cpu + c1
-    rec.metrics = {"sim_time_s": sim, "n_pp": cnt["n_pp"], "kxy_dev": kdev, "n_wall_1": c1n["n_wall"],
-                   "n_wall_1_analytic": n_wall_exp, **wc.metrics()}
     return rec
 
 
@@ -1021,61 +1069,113 @@ def case_tall_flight_walls(level):
     ctl = tall_flight_walls_run(0.0)
     cnt = tall_flight_walls_run(100.0)
     rec = Record(case="tall_flight_walls", group="engine")
-    rec.expected = ("N = 1, sine plate 2 kHz, launched at 150 m/s with 100 m/s horizontal speed: plate_fix = 0 at "
-                    "each of 3 plate contacts (control without horizontal motion: 0)")
-    rec.passed = bool(cnt["n_plate_fix"] == 0 and ctl["n_plate_fix"] == 0)
     rec.outcome = (f"{cnt['n_wall']} wall hits in {cnt['n_plate']} flights: plate_fix = {cnt['n_plate_fix']} (control "
                    f"without walls: {ctl['n_plate_fix']}); the wall events advance z step by step, the cached plate "
                    "time comes from the launch parabola, and the round-off of many short advances separates them")
+    rec.judge([CK.check("plate_fix at 3 plate contacts, 100 m/s sideways", cnt["n_plate_fix"], 0, op="<=", unit="count"),
+               CK.check("plate_fix at 3 plate contacts, control without horizontal motion", ctl["n_plate_fix"], 0,
+                        op="<=", unit="count")],
+              "N = 1, sine plate 2 kHz, launched at 150 m/s")
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = cnt["n_events"] + ctl["n_events"]
     rec.metrics = {"plate_fix": cnt["n_plate_fix"], "plate_fix_control": ctl["n_plate_fix"], "n_wall": cnt["n_wall"]}
     return rec
 
 
+LONG_ELASTIC_EVENTS = {"quick": 2e6, "full": 1e7}   # why: energy_drift_checks
+ENVELOPE_ULPS = 100.0        # |E/E0 - 1| <= 100 eps sqrt(n): a round-off random walk with room to spare
+DRIFT_ULPS = 0.01            # drift per event: half an ulp of one of 50 particles' energy
+
+
+def energy_drift_checks(n_events, dev, dev_max):
+    """Energy checks of an elastic run from ``dev`` = E/E0 - 1 sampled at the event counts
+    ``n_events`` (increasing, from the first sample) and the largest |E/E0 - 1| seen.
+
+    Round-off makes E/E0 - 1 a random walk in events, of step sigma ~ eps; a systematic error d per
+    event adds d n. Drift per event: the final value over n (the maximum-likelihood drift of a
+    random walk), with its standard error sigma / sqrt(n), sigma from the increments; it must be
+    within DRIFT_ULPS eps. Envelope: max |E/E0 - 1| <= ENVELOPE_ULPS eps sqrt(n). A drift d
+    breaks the envelope once n d > 100 eps sqrt(n), i.e. n > (100 eps / d)^2 = 1e6 at d = 0.1 eps:
+    LONG_ELASTIC_EVENTS['full'] = 1e7 catches it there by a factor 3 (the 1e8 run of before, by 10)."""
+    n = np.asarray(n_events, dtype=float)
+    x = np.asarray(dev, dtype=float)
+    eps = float(np.finfo(float).eps)
+    n_tot = float(n[-1] - n[0]) if n.size > 1 else 0.0
+    if n.size > 2 and n_tot > 0:
+        sig = float(np.sqrt(np.mean(np.diff(x) ** 2 / np.diff(n))))
+        drift, drift_err = float(x[-1] - x[0]) / n_tot, sig / math.sqrt(n_tot)
+    else:
+        sig, drift, drift_err = math.nan, math.nan, math.nan
+    tol = ENVELOPE_ULPS * eps * math.sqrt(max(n_tot, 1.0))
+    return [CK.check("energy drift per event / eps", drift / eps, DRIFT_ULPS, err=drift_err / eps),
+            CK.check("max |E/E0 - 1| / (eps sqrt(n_events))", dev_max / (eps * math.sqrt(max(n_tot, 1.0))),
+                     ENVELOPE_ULPS, op="<="),
+            CK.check("round-off step of E/E0 per event / eps", sig / eps, 0, op="info")]
+
+
 def case_long_elastic(level):
-    """Elastic static box, many events: no energy drift, no overlap."""
+    """Elastic static box, many events: no energy drift, no overlap (run length: energy_drift_checks)."""
     from .params import Diagnostics, Physics, RunControl
     E, R = _engine()
     ph = Physics(N=50, r_p=1e-3, L=1.5e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
-    target = 1e8 if level == "full" else 2e6
+    target = LONG_ELASTIC_EVENTS[level]
     st = R.make_state(ph, RunControl(dt_sample=1e-2, seed=11), Diagnostics(profiles=False, budget=False), T0=0.05)
     e0 = None
     dev = 0.0
     wc = Worst()
     cpu = 0.0
-    devs = []
+    devs, evs = [], []
     while st.C[E.C_EVENTS] < target:
         S, _, _, c = R.advance_samples(st, 100)
         cpu += c
         if e0 is None:
             e0 = float(S[0, E.S_ETOT])
-        d = float(np.abs(S[:, E.S_ETOT] / e0 - 1).max())
-        dev = max(dev, d)
+        dev = _nmax(dev, float(np.abs(S[:, E.S_ETOT] / e0 - 1).max()))
         devs.append(float(S[-1, E.S_ETOT] / e0 - 1))
+        evs.append(int(st.C[E.C_EVENTS]))
         wc.add(state_check(st, ph))
         R.rebase(st, ph)
     cnt = _counts(st)
     n_ev = cnt["n_events"]
-    # a random walk of round-off (~1e-16 per event) gives ~1e-16 sqrt(n); allow 100x that
-    tol = 100 * 2.2e-16 * math.sqrt(n_ev)
+    checks = energy_drift_checks(evs, devs, dev)
+    checks += [CK.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               CK.check("min wall gap / r_p", wc.min_wall, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               CK.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=", unit="m",
+                        kind="bookkeeping"),
+               CK.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
+               CK.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
+                        unit="count"),
+               CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
     rec = Record(case="long_elastic", group="engine")
-    rec.expected = (f"elastic static box, >= {target:.0e} events: max |E/E0 - 1| below 100 x eps sqrt(n_events) "
-                    f"(round-off random walk; a systematic drift would grow like n), no overlap at any check, no guard")
-    rec.passed = bool(dev < tol and wc.ok() and cnt["n_guard_tc"] == 0 and cnt["n_plate_fix"] == 0)
     rec.outcome = f"{n_ev:.3g} events ({cnt['n_pp']:.3g} pair) in {cpu:.1f} CPU s, {st.now + st.t_offset:.0f} s simulated"
-    rec.conservation = f"max |E/E0 - 1| = {_g(dev)} (tolerance {_g(tol)}); final {_g(devs[-1])}"
+    rec.judge(checks, f"N = 50 elastic spheres in a static box, >= {target:.0e} events")
+    rec.conservation = (f"max |E/E0 - 1| = {_g(dev)}; final {_g(devs[-1])}; drift per event "
+                        f"{_g(checks[0]['value'])} +- {_g(checks[0]['err'])} eps")
     rec.overlap = wc.text()
     _set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = n_ev
     rec.cpu_s = cpu
-    rec.metrics = {"energy_dev": dev, "energy_tol": tol, "energy_final": devs[-1], **wc.metrics()}
+    rec.metrics = {"energy_dev": dev, "energy_final": devs[-1], "drift_per_event_eps": checks[0]["value"],
+                   "drift_err_eps": checks[0]["err"], "step_eps": checks[2]["value"], **wc.metrics()}
     return rec
 
 
 # =============================================================================================
 # theory cases
 # =============================================================================================
+FG_TOL = 1e-13
+
+
+def fg_limits_checks(m):
+    """The expectation of theory_FG_limits from its measured numbers (the case's metrics)."""
+    names = {"G": "G", "F": "F(theta; e_p < 1)", "F1": "F(theta; 1) (-> 0, no cancellation)",
+             "h": "h of eq. (11)", "K": "K of eq. (11)"}
+    return ([CK.check(f"{label}: worst |x/mpmath - 1|", m[f"worst_{k}"], FG_TOL,
+                      op="<=") for k, label in names.items()]
+            + [CK.check("|G(0) - 1|", m["G0_err"], 0.0, op="<="),
+               CK.check("F(0; e) / ((4 - 2e)/3) - 1, worst of e = 0, 0.5, 1", m["F0_err"], 1e-15, op="<=")])
+
+
 def case_theory_FG_limits(level):
     """F and G as theta -> 0 (down to the smallest subnormal) and -> 1 (to 1 ulp) against mpmath."""
     from . import theory as T
@@ -1115,21 +1215,31 @@ def case_theory_FG_limits(level):
         w_main = worst_over(ths0 + ths1)
         w_tiny = worst_over(tiny)
         nan_at = [th for th in tiny if not np.isfinite(float(T.G(th)))]
-    lim = {"G(0)": float(T.G(0.0)), "F(0;0.5)": float(T.F(0.0, 0.5))}
-    ok_lim = lim["G(0)"] == 1.0 and abs(lim["F(0;0.5)"] - 1.0) < 1e-15
-    tol = 1e-13
+        g0_err = abs(float(T.G(0.0)) - 1.0)
+        f0_err = _nmax(*[_err(T.F(0.0, e), (4 - 2 * e) / 3) for e in (0.0, 0.5, 1.0)])
     rec = Record(case="theory_FG_limits", group="theory")
-    rec.expected = ("F, G and the eq. (11) parts h, K at theta in {5e-324 .. 1e-8} and 1 +- {1 ulp .. 1e-9}: finite, "
-                    f"relative error vs mpmath (60 digits) < {tol:g}, incl. F(theta; 1) -> 0 (no cancellation); "
-                    "G(0) = 1, F(0; e) = (4 - 2e)/3")
-    rec.passed = bool(all(v < tol for v in w_main.values()) and all(v < tol for v in w_tiny.values()) and ok_lim)
+    rec.metrics = {**{f"worst_{k}": _nmax(w_main[k], w_tiny[k]) for k in w_main},
+                   **{f"worst_main_{k}": v for k, v in w_main.items()}, **{f"worst_tiny_{k}": v for k, v in w_tiny.items()},
+                   "n_nan_tiny": len(nan_at), "G0_err": g0_err, "F0_err": f0_err}
     rec.outcome = ("theta >= 1e-16 and near 1: worst " + ", ".join(f"{k} {_g(v)}" for k, v in w_main.items())
                    + "; 0 < theta < 1.1e-16: worst " + ", ".join(f"{k} {_g(v)}" for k, v in w_tiny.items())
                    + (f" (G is NaN at theta = {', '.join(f'{x:g}' for x in nan_at)})" if nan_at else ""))
-    rec.metrics = {**{f"worst_{k}": v for k, v in w_main.items()}, **{f"worst_tiny_{k}": v for k, v in w_tiny.items()},
-                   "n_nan_tiny": len(nan_at)}
+    rec.judge(fg_limits_checks(rec.metrics), "theta in {5e-324 .. 1e-8} and 1 +- {1 ulp .. 1e-9}, e_p in {0, 0.5, 1}, "
+              "against mpmath closed forms (>= 60 digits; a non-finite value counts as an infinite error)")
     rec.guards = "n/a"
     return rec
+
+
+def psi_range_checks(m):
+    """The expectation of theory_psi_range from its measured numbers (the case's metrics)."""
+    return [CK.check("non-finite psi values", m["n_nonfinite"], 0, op="<=", unit="count"),
+            CK.check("psi values outside 0 < psi <= PSI_MAX", m["n_out_of_bounds"], 0, op="<=", unit="count"),
+            CK.check("largest |d ln psi / d ln gamma| between grid points (the solver's bound: 2)", m["max_dlnpsi"], 2.0,
+                     op="<="),
+            CK.check("psi_triangle vs mpmath [f3]: worst |x/ref - 1|", m["tri_vs_mp"], 1e-14, op="<="),
+            CK.check("|psi(1e12) - 1|, worse drive", m["psi_1e12_minus_1"], 1e-15, op="<="),
+            CK.check("gamma in {0, -1, NaN} without a ValueError", m["n_bad_gamma_accepted"], 0, op="<=", unit="count"),
+            CK.check("unknown drive raises a ParameterError naming 'drive'", m["drive_named"], 1, op=">=", unit="count")]
 
 
 def case_theory_psi_range(level):
@@ -1139,9 +1249,10 @@ def case_theory_psi_range(level):
     g = np.geomspace(1e-3, 1e8, 300 if level == "full" else 40)
     ps, pt = T.psi_sine(g), T.psi_triangle(g)
     ref = np.array([float(T.psi_triangle_mp(x, dps=40)) for x in g])
-    e_tri = float(np.max(np.abs(pt / ref - 1)))
-    fin = bool(np.isfinite(ps).all() and np.isfinite(pt).all())
-    bounded = bool((ps > 0).all() and (pt > 0).all() and (ps <= T.PSI_MAX).all() and (pt <= T.PSI_MAX).all())
+    e_tri = _nmax(*np.abs(pt / ref - 1))
+    both = np.r_[ps, pt]
+    n_fin = int(np.count_nonzero(~np.isfinite(both)))
+    n_oob = int(np.count_nonzero(~((both > 0) & (both <= T.PSI_MAX))))
     # no jumps: |d ln psi| <= 2 |d ln gamma| between grid points (the bound the solver relies on)
     dlg = np.diff(np.log(g))
     jump = _nmax(np.max(np.abs(np.diff(np.log(ps))) / dlg), np.max(np.abs(np.diff(np.log(pt))) / dlg))
@@ -1158,16 +1269,14 @@ def case_theory_psi_range(level):
         named = False
     except T.ParameterError as e:
         named = "drive" in str(e)
-    big_ok = abs(beyond[1e12][0] - 1) < 1e-15 and abs(beyond[1e12][1] - 1) < 1e-15
     rec = Record(case="theory_psi_range", group="theory")
-    rec.expected = ("psi(gamma), 1e-3 <= gamma <= 1e8, both drives: finite, 0 < psi <= PSI_MAX, no jumps (|d ln psi| "
-                    "<= 2 |d ln gamma| between grid points); triangle vs mpmath [f3] < 1e-14; psi(1e12) = 1 to 1e-15; "
-                    "gamma <= 0 or NaN -> ValueError; unknown drive -> ParameterError naming 'drive'")
-    rec.passed = bool(fin and bounded and jump <= 2 and e_tri < 1e-14 and all(errs) and named and big_ok)
+    rec.metrics = {"tri_vs_mp": e_tri, "max_dlnpsi": jump, "n_nonfinite": n_fin, "n_out_of_bounds": n_oob,
+                   "psi_1e12_minus_1": _nmax(abs(beyond[1e12][0] - 1), abs(beyond[1e12][1] - 1)),
+                   "n_bad_gamma_accepted": errs.count(False), "drive_named": int(named)}
     rec.outcome = (f"{g.size} points: triangle vs mpmath {_g(e_tri)}; largest |d ln psi / d ln gamma| {jump:.3f}; "
                    f"psi(1e-6) = {beyond[1e-6][0]:.3g} (sine), {beyond[1e-6][1]:.6f} (triangle); psi(1e12) - 1 = "
                    f"{beyond[1e12][0] - 1:.1e}, {beyond[1e12][1] - 1:.1e}; bad gamma errors {errs}, drive named {named}")
-    rec.metrics = {"tri_vs_mp": e_tri, "max_dlnpsi": jump}
+    rec.judge(psi_range_checks(rec.metrics), f"psi(gamma) of both drives on {g.size} points, 1e-3 <= gamma <= 1e8")
     rec.guards = "n/a"
     return rec
 
@@ -1256,28 +1365,45 @@ def _mc_plate_gain(gamma, drive, n, rng, ncheck=400):
     return float(psi.mean()), float(psi.std(ddof=1) / math.sqrt(n))
 
 
+PSI_MC_TOL = 0.01     # |psi_MC/psi - 1|: psi(3) - 1 is 2-3 %, so the unity model fails at every gamma tested
+PSI_MC_ERR = 0.25     # the MC is sized for a standard error of PSI_MC_TOL / 4 (a 4 sigma band)
+
+
+def psi_mc_sample_size(rel_std, tol=PSI_MC_TOL, frac=PSI_MC_ERR, n_min=2000, n_max=2_000_000):
+    """Samples for a relative standard error of ``frac`` x ``tol`` given the per-sample relative
+    standard deviation ``rel_std`` (from a pilot run)."""
+    return int(min(n_max, max(n_min, math.ceil((rel_std / (frac * tol)) ** 2))))
+
+
+def psi_mc_checks(rows):
+    """rows: (drive, gamma, MC mean, MC standard error, psi, n)."""
+    return [CK.check(f"{d} gamma={g:g}: psi_MC / psi - 1", m / r - 1, PSI_MC_TOL, err=s / r, note=f"n = {n}")
+            for d, g, m, s, r, n in rows]
+
+
 def case_theory_psi_mc(level):
     """psi from an independent Monte Carlo of the plate model: triangle (checks the MC against the
     exact [f3]) and sine (the MC is the only independent reference for psi_sine)."""
     from . import theory as T
     rng = np.random.default_rng(77)
-    n = 400_000 if level == "full" else 20_000
+    n_pilot = 10_000 if level == "full" else 4000
     gammas = (0.3, 1.0, 3.0) if level == "full" else (1.0,)
     rows = []
-    ok = True
     for drive in ("triangle", "sine"):
         for gm in gammas:
-            m, s = _mc_plate_gain(gm, drive, n, rng)
             ref = float(T.psi(gm, drive))
-            dev = (m - ref) / s
-            ok &= abs(dev) < 4
-            rows.append((drive, gm, m, s, ref, dev))
+            _, s0 = _mc_plate_gain(gm, drive, n_pilot, rng)
+            n = psi_mc_sample_size(s0 * math.sqrt(n_pilot) / ref)
+            m, s = _mc_plate_gain(gm, drive, n, rng)
+            rows.append((drive, gm, m, s, ref, n))
     rec = Record(case="theory_psi_mc", group="theory")
-    rec.expected = ("psi_triangle and psi_sine at gamma in {" + ", ".join(f"{g:g}" for g in gammas) + "} agree with an "
-                    "independent Monte Carlo of the ballistic plate model within 4 standard errors")
-    rec.passed = bool(ok)
-    rec.outcome = "; ".join(f"{d} gamma={g:g}: MC {m:.4f}+-{s:.4f} vs {r:.4f} ({dv:+.1f} sigma)" for d, g, m, s, r, dv in rows)
-    rec.metrics = {f"{d}_{g:g}_dev_sigma": dv for d, g, m, s, r, dv in rows}
+    rec.outcome = "; ".join(f"{d} gamma={g:g}: MC {m:.4f}+-{s:.4f} vs {r:.4f} ({(m - r) / s:+.1f} sigma, n = {n})"
+                            for d, g, m, s, r, n in rows)
+    rec.judge(psi_mc_checks(rows), f"independent Monte Carlo of the ballistic plate model, sized for a standard error "
+              f"of {PSI_MC_ERR:g} x the tolerance")
+    rec.metrics = {**{f"{d}_{g:g}_dev_sigma": (m - r) / s for d, g, m, s, r, n in rows},
+                   **{f"{d}_{g:g}_n": n for d, g, m, s, r, n in rows},
+                   **{f"{d}_{g:g}_rel_err": s / r for d, g, m, s, r, n in rows}}
     rec.guards = "n/a"
     return rec
 
@@ -1304,6 +1430,13 @@ def _theta11_mp(e_p, dps=60):
         return (lo + hi) / 2
 
 
+def theta_ep_checks(m):
+    """The expectation of theory_theta_ep from its measured numbers (the case's metrics)."""
+    return [CK.check("theta: worst |x/mpmath root - 1|", m["worst_theta_rel"], 1e-14, op="<="),
+            CK.check("1 - theta: worst |x/mpmath root - 1|", m["worst_delta_rel"], 1e-10, op="<="),
+            CK.check("|theta(e_p = 1) - 1|", m["theta1_err"], 0.0, op="<=")]
+
+
 def case_theory_theta_ep(level):
     from . import theory as T
     rows = []
@@ -1320,12 +1453,10 @@ def case_theory_theta_ep(level):
         worst_d = _nmax(worst_d, ed)
         rows.append((e, th, eth, ed))
     rec = Record(case="theory_theta_ep", group="theory")
-    rec.expected = ("theta(e_p) of eq. (11) at e_p in {0, 1e-12, 0.5, 1-1e-12, 1} vs an mpmath root (60 digits, "
-                    "bisection on F - (1-e_p) G): theta < 1e-14 relative, 1 - theta < 1e-10 relative "
-                    "(1 - theta ~ 2.5e-12 at e_p = 1 - 1e-12); theta(1) = 1 exactly")
-    rec.passed = bool(worst_th < 1e-14 and worst_d < 1e-10 and rows[-1][1] == 1.0)
+    rec.metrics = {"worst_theta_rel": worst_th, "worst_delta_rel": worst_d, "theta1_err": abs(float(rows[-1][1]) - 1.0)}
     rec.outcome = "; ".join(f"e_p={e:.12g}: theta={t:.15g} (err {_g(a)}, 1-theta err {_g(b)})" for e, t, a, b in rows)
-    rec.metrics = {"worst_theta_rel": worst_th, "worst_delta_rel": worst_d}
+    rec.judge(theta_ep_checks(rec.metrics), "theta(e_p) of eq. (11) at e_p in {0, 1e-12, 0.5, 1-1e-12, 1} against an "
+              "mpmath root (60 digits, bisection on F - (1-e_p) G; 1 - theta ~ 2.5e-12 at e_p = 1 - 1e-12)")
     rec.guards = "n/a"
     return rec
 
@@ -1355,6 +1486,22 @@ def _solve_mp_triangle(N, r_p, L, e_p, e_w, a, f, g, start, dps=40):
         return float(mp.exp(x[0])), float(mp.exp(x[1]))
 
 
+def solver_checks(m):
+    """The expectation of theory_solver from its measured numbers (the case's metrics)."""
+    return [CK.check("solves not converged or not finite", m["n_failed"], 0, op="<=", unit="count"),
+            CK.check("flux residual, worst", m["worst_residual"], 1e-12, op="<="),
+            CK.check("triangle (T_xy, T_z) vs an independent mpmath Newton solve, worst |x/ref - 1|", m["worst_vs_mp"],
+                     1e-11, op="<="),
+            CK.check("e_w = 1: solves whose theta is not eq. (11) exactly", m["n_ew1_not_eq11"], 0, op="<=",
+                     unit="count"),
+            CK.check("e_w = 1: T_z/u^2 strong vs weak driving, worst |x/ref - 1|", m["worst_scaling_ew1"], 1e-12,
+                     op="<="),
+            CK.check("e_w = 0, very weak driving: theta vs eq. (11), worst |x/ref - 1|", m["worst_weak_ew0_vs_eq11"],
+                     1e-9, op="<="),
+            CK.check("e_w = 0, very strong driving: solves with theta >= eq. (11)", m["n_strong_ew0_not_below"], 0,
+                     op="<=", unit="count")]
+
+
 def case_theory_solver(level):
     """The general solver over N = 1 .. 1e6, e_w in {0, 1}, very weak and very strong driving."""
     from . import theory as T
@@ -1363,7 +1510,7 @@ def case_theory_solver(level):
     Ns = (1, 1e3, 1e6) if level == "full" else (1, 1e6)
     th11 = T.theta_elastic(base["e_p"])[0]
     worst = {"residual": 0.0, "vs_mp": 0.0, "scaling_ew1": 0.0, "weak_ew0_vs_eq11": 0.0}
-    conv = True
+    n_failed = n_ew1_not_eq11 = 0
     gam = []
     th_strong_ew0 = []
     for N in Ns:
@@ -1373,7 +1520,7 @@ def case_theory_solver(level):
                 for dname, (a, f) in drives.items():
                     r = T.solve(N, base["r_p"], base["L"], base["e_p"], e_w, drive, a, f)
                     res[dname] = r
-                    conv &= bool(r.converged and np.isfinite([r.T_xy, r.T_z, r.theta]).all())
+                    n_failed += not bool(r.converged and np.isfinite([r.T_xy, r.T_z, r.theta]).all())
                     worst["residual"] = _nmax(worst["residual"], r.residual)
                     gam.append(r.gamma)
                     if drive == "triangle" and (level == "full" or dname == "strong"):
@@ -1386,22 +1533,20 @@ def case_theory_solver(level):
                     # no wall loss: T / u^2 depends on the geometry only, theta = eq. (11) exactly
                     worst["scaling_ew1"] = _nmax(worst["scaling_ew1"],
                                                  _err(res["strong"].T_z / us ** 2, res["weak"].T_z / uw ** 2))
-                    conv &= res["weak"].theta == th11 and res["strong"].theta == th11
+                    n_ew1_not_eq11 += (res["weak"].theta != th11) + (res["strong"].theta != th11)
                 else:
                     # Q_w / Q_pp ~ T / (g L): at T ~ u^2 ~ 1e-23 the walls are negligible -> eq. (11)
                     worst["weak_ew0_vs_eq11"] = _nmax(worst["weak_ew0_vs_eq11"], _err(res["weak"].theta, th11))
                     th_strong_ew0.append(res["strong"].theta)
     rec = Record(case="theory_solver", group="theory")
-    rec.expected = ("solve() for N in {1, 1e3, 1e6}, e_w in {0, 1}, u = 4e-12 .. 400 m/s, both drives: converged, flux "
-                    "residual < 1e-12; triangle (T_xy, T_z) vs an independent mpmath Newton solve < 1e-11; e_w = 1: "
-                    "theta = eq. (11) exactly and T_z / u^2 independent of the driving (< 1e-12); e_w = 0, very weak "
-                    "driving: theta -> eq. (11) (< 1e-9); very strong: theta < eq. (11)")
-    rec.passed = bool(conv and worst["residual"] < 1e-12 and worst["vs_mp"] < 1e-11 and worst["scaling_ew1"] < 1e-12
-                      and worst["weak_ew0_vs_eq11"] < 1e-9 and all(t < th11 for t in th_strong_ew0))
-    rec.outcome = (f"all converged and finite: {conv}; worst " + ", ".join(f"{k} {_g(v)}" for k, v in worst.items())
+    rec.metrics = {**{f"worst_{k}": v for k, v in worst.items()}, "n_failed": n_failed, "n_ew1_not_eq11": n_ew1_not_eq11,
+                   "n_strong_ew0_not_below": sum(not (t < th11) for t in th_strong_ew0)}
+    rec.outcome = (f"{n_failed} solves not converged or not finite; worst " + ", ".join(f"{k} {_g(v)}" for k, v in worst.items())
                    + f"; gamma {min(gam):.3g} .. {max(gam):.3g}; e_w = 0 strong-driving theta "
                    + ", ".join(f"{t:.3g}" for t in th_strong_ew0) + f" (eq. 11: {th11:.4f})")
-    rec.metrics = {f"worst_{k}": v for k, v in worst.items()}
+    mp_where = "all" if level == "full" else "strong-driving"
+    rec.judge(solver_checks(rec.metrics), f"solve() for N in {{{', '.join(f'{n:g}' for n in Ns)}}}, e_w in {{0, 1}}, "
+              f"u = 4e-12 .. 400 m/s, both drives (mpmath reference: {mp_where} triangle solves)")
     rec.guards = "n/a"
     return rec
 
@@ -1440,6 +1585,15 @@ def cli_bad_input(override, out, timeout=120):
     return p.returncode, p.stderr, Path(out).exists()
 
 
+def bad_cli_checks(code, last_line, key, output_exists, leftovers):
+    """The expectation of a cli_* case from what simulate.py did."""
+    return [CK.check("exit code - 2 (usage error)", code - 2, 0, unit="count"),
+            CK.check(f"last stderr line names '{key}' (or its flag)", int(names_parameter(last_line, key)), 1, op=">=",
+                     unit="count"),
+            CK.check("output file written", int(bool(output_exists)), 0, op="<=", unit="count"),
+            CK.check("files left in the output directory", len(leftovers), 0, op="<=", unit="count")]
+
+
 def case_bad_cli(level, which):
     name, override, key = next(x for x in BAD_CLI if x[0] == which)
     with tempfile.TemporaryDirectory() as d:
@@ -1448,15 +1602,11 @@ def case_bad_cli(level, which):
         leftovers = sorted(p.name for p in Path(d).iterdir())
     last = err.strip().splitlines()[-1] if err.strip() else ""
     rec = Record(case=f"cli_{name}", group="input")
-    rec.expected = f"simulate.py {' '.join(override)}: exit code 2, message names '{key}', no output file"
-    rec.passed = bool(code == 2 and names_parameter(last, key) and not exists and not leftovers)
     rec.outcome = f"exit {code}; '{last[:140]}'; files written: {leftovers or 'none'}"
+    rec.judge(bad_cli_checks(code, last, key, exists, leftovers), f"simulate.py {' '.join(override)}")
     rec.guards = "n/a"
     rec.metrics = {"exit_code": code}
     return rec
-
-
-# (name, edit of a config dict, key the message must name)
 def _bad_configs():
     def sc(c):
         return c["scenes"]["fig4"]
@@ -1508,6 +1658,14 @@ def workflow_bad_config(which, repo=None, timeout=300):
         return p.returncode, msg, written, "Job stats" in msg
 
 
+def bad_config_checks(code, named_line, key, jobs_listed, written):
+    """The expectation of a config_* case from what ``snakemake -n`` did."""
+    return [CK.check("snakemake -n succeeded (exit code 0)", int(code == 0), 0, op="<=", unit="count"),
+            CK.check(f"a validation message names '{key}'", int(bool(named_line)), 1, op=">=", unit="count"),
+            CK.check("job list printed (a job was planned)", int(bool(jobs_listed)), 0, op="<=", unit="count"),
+            CK.check("files written under results/", len(written), 0, op="<=", unit="count")]
+
+
 def case_bad_config(level, which):
     name, _, key = next(x for x in _bad_configs() if x[0] == which)
     code, msg, written, jobs = workflow_bad_config(which)
@@ -1515,13 +1673,12 @@ def case_bad_config(level, which):
     line = next((ln for ln in lines if ln.startswith("On instance") and f"['{key}']" in ln),
                 next((ln for ln in lines if "Invalid config" in ln and f"'{key}'" in ln), ""))
     err = next((ln for ln in lines if ln.startswith("ValidationError")), "")
+    named = line
     if err and line:
         line = f"{err} — {line}"
     rec = Record(case=f"config_{name}", group="input")
-    rec.expected = f"snakemake -n with the bad value: fails before any job, message names '{key}', nothing written"
-    named = bool(line)
-    rec.passed = bool(code != 0 and named and not jobs and not written)
     rec.outcome = f"exit {code}; '{(line or msg.strip().splitlines()[-1])[:160]}'; files written: {written or 'none'}"
+    rec.judge(bad_config_checks(code, named, key, jobs, written), f"snakemake -n with {name} in the config")
     rec.guards = "n/a"
     rec.metrics = {"exit_code": code}
     return rec

@@ -271,3 +271,33 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_
     return {"nu_plate": nu_plate, "dE_plate": q["Q_in"] / nu_plate, "dp_plate": dp_plate,
             "nu_wall": nu_wall, "dE_wall": q["Q_w"] / nu_wall, "nu_pp": nu_pp,
             "pp_per_plate": nu_pp / nu_plate}
+
+
+# =============================================================================== grid output
+def add_variants(ds, axes, dims, defaults, psi_model, corrections):
+    """Add <name>_variant (leading dimension ``variant``, :func:`variant_names`) and
+    converged_variant to a theory_grid dataset (theory.theory_grid calls this)."""
+    import itertools
+    shape = tuple(len(axes[k]) for k in dims)
+    vnames = variant_names(corrections)
+    vd = {k: np.full((len(vnames),) + shape, np.nan) for k in T.VARIANT_NAMES}
+    vconv = np.zeros((len(vnames),) + shape, dtype=np.int8)
+    for idx in itertools.product(*(range(n) for n in shape)):
+        pt = dict(defaults)
+        pt.update({k: axes[k][i] for k, i in zip(dims, idx)})
+        for iv, vn in enumerate(vnames):
+            mod, cs = parse_variant(vn, corrections)
+            try:
+                r = T.solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
+            except T.TheoryError:
+                continue
+            for k in T.VARIANT_NAMES:
+                vd[k][(iv,) + idx] = getattr(r, k)
+            vconv[(iv,) + idx] = int(r.converged)
+    for k in T.VARIANT_NAMES:
+        u, ln = T._ATTRS[k]
+        ds[k + "_variant"] = (["variant"] + dims, vd[k], {"units": u, "long_name": ln + " (model variant)"})
+    ds["converged_variant"] = (["variant"] + dims, vconv, {"units": "1", "long_name": T._ATTRS["converged"][1]})
+    ds = ds.assign_coords(variant=np.asarray(vnames, dtype=str))
+    ds.attrs["corrections"] = "; ".join(f"{k}: {v}" for k, v in CORRECTIONS.items())
+    return ds

@@ -1084,27 +1084,7 @@ def theory_grid(psi_model="exact", models=("paper",), corrections=None, **lists)
         from . import corrections as C
         for m in models:
             _model_args(m, "paper", corrections if m == "corrected" else None)
-        vnames = C.variant_names(corrections)
-        vd = {k: np.full((len(vnames),) + shape, np.nan) for k in VARIANT_NAMES}
-        vconv = np.zeros((len(vnames),) + shape, dtype=np.int8)
-        for idx in itertools.product(*(range(n) for n in shape)):
-            pt = dict(defaults)
-            pt.update({k: axes[k][i] for k, i in zip(dims, idx)})
-            for iv, vn in enumerate(vnames):
-                mod, cs = C.parse_variant(vn, corrections)
-                try:
-                    r = solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
-                except TheoryError:
-                    continue
-                for k in VARIANT_NAMES:
-                    vd[k][(iv,) + idx] = getattr(r, k)
-                vconv[(iv,) + idx] = int(r.converged)
-        for k in VARIANT_NAMES:
-            u, ln = _ATTRS[k]
-            ds[k + "_variant"] = (["variant"] + dims, vd[k], {"units": u, "long_name": ln + " (model variant)"})
-        ds["converged_variant"] = (["variant"] + dims, vconv, {"units": "1", "long_name": _ATTRS["converged"][1]})
-        ds = ds.assign_coords(variant=np.asarray(vnames, dtype=str))
-        ds.attrs["corrections"] = "; ".join(f"{k}: {v}" for k, v in C.CORRECTIONS.items())
+        ds = C.add_variants(ds, axes, dims, defaults, psi_model, corrections)
     ep = np.asarray(axes.get("e_p", [defaults["e_p"]]), dtype=float)
     t11, _ = theta_elastic(ep)
     edim = ["e_p"] if "e_p" in dims else []

@@ -10,15 +10,31 @@ plain dicts of the fields of granular.params.Physics, RunControl and Diagnostics
 is ``snakemake.output[0]`` and progress goes to ``snakemake.log[0]``.
 """
 
-import argparse
-import dataclasses
-import os
-import sys
+import time
+
+_CPU0, _WALL0 = time.process_time(), time.time()   # first: what came before is the job's start-up
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from granular.io import write_netcdf  # noqa: E402
 from granular.params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed  # noqa: E402
+
+
+def process_age_s() -> float:
+    """Seconds since this process started (Linux /proc; nan elsewhere)."""
+    try:
+        with open("/proc/self/stat") as fh:
+            start_ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as fh:
+            up = float(fh.read().split()[0])
+        return up - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
 
 
 class OutputError(OSError):
@@ -51,7 +67,10 @@ def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None
     check_writable(out, "output file")
     if log_file:
         check_writable(log_file, "log file")
+    c0 = time.process_time()
     from granular.run import simulate
+    import xarray  # noqa: F401  (the run's dataset; imported here, so that it is counted as an import)
+    c_imports = time.process_time() - c0
 
     stream = open(log_file, "a", buffering=1) if log_file else sys.stderr
 
@@ -60,7 +79,9 @@ def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None
 
     log(f"simulate: {ph}\n  {ctrl}\n  {diag}\n  -> {out}")
     ds = simulate(ph, ctrl, diag, log=log)
-    write_netcdf(ds, out)
+    ds.attrs.update(cost_startup_cpu_s=float(_CPU0), cost_startup_wall_s=float(process_age_s() - (time.time() - _WALL0)),
+                    cost_imports_cpu_s=float(c_imports))
+    write_netcdf(ds, out, cost_attr="cost_write_cpu_s")
     a = ds.attrs
     log(f"done: theta = {float(ds.theta):.5f} +- {float(ds.theta_err):.2e}, {a['n_collisions']} collisions "
         f"in {a['cpu_time_s']:.2f} CPU s ({a['n_collisions'] / max(a['cpu_time_s'], 1e-9):.3g}/s), "

@@ -11,7 +11,7 @@ plots: {min_count_frac: 1.0e-2, max_rel_err: 0.5, n_sigma_agree: 3.0, rel_tol_ag
 defaults:
   physics: {g: 9.81, boundary: box}
   diagnostics: {profiles: false, hist: false, budget: false, dz: 5.0e-3, z_min: 0.0, z_max: 0.3}
-  control: {t_warmup: 1.0, t_sample: 4.0, dt_sample: 2.0e-3, target_rel_err: 0.0, min_t_sample: 0.0,
+  control: {t_warmup: 1.0, t_sample: 4.0, dt_sample: 2.0e-3, tau_fraction: 0.25, target_rel_err: 0.0, min_t_sample: 0.0,
             max_cpu_s: 5.0, progress_s: 5.0}
 
 scenes:

@@ -194,6 +194,30 @@ def test_md_scatter_over_seeds_matches_the_error_bars(md_runs):
     assert not bad, bad
 
 
+MD_CTRL_ADAPTIVE = dict(MD_CTRL, t_warmup=100.0, dt_sample=0.01, tau_fraction=0.25)
+
+
+@pytest.fixture(scope="module")
+def md_runs_adaptive():
+    """The same runs with the sampling interval chosen from the warm-up's correlation time."""
+    return [R.simulate(MD_PHYS, RunControl(seed=seed, **MD_CTRL_ADAPTIVE), Diagnostics(profiles=False, budget=True))
+            for seed in SEEDS]
+
+
+def test_md_error_bars_hold_with_adaptive_sampling(md_runs_adaptive):
+    """Blocking stays right when the runs sample every tau_fraction x their measured correlation time."""
+    runs = md_runs_adaptive
+    assert all(r.attrs["stop_reason"] == "t_sample" and r.attrs["theta_err_plateau"] for r in runs)
+    assert all(r.attrs["sample_stride"] > 1 and r.attrs["tau_theta_plateau"] for r in runs)   # it adapted
+    bad = []
+    for q in QUANTITIES:
+        res = _chi2_of(runs, q)
+        print(f"{q:10s} chi2 = {res[0]:6.2f} / {res[1]} dof, P(>=) = {res[2]:.3f}, P(<=) = {res[3]:.3f}, "
+              f"dt_sample_used {sorted({r.attrs['dt_sample_used'] for r in runs})}")
+        bad += [] if consistent(*res) else [(q, res)]
+    assert not bad, bad
+
+
 def _chi2_of(runs, q):
     return chi2_consistency([float(r[q]) for r in runs], [float(r[q + "_err"]) for r in runs])
 

@@ -164,11 +164,21 @@ def atomic_write(path, write) -> Path:
     return path
 
 
-def write_netcdf(ds, path) -> Path:
-    """Write ``ds`` (CF-annotated) to ``path`` atomically (:func:`atomic_write`)."""
+def write_netcdf(ds, path, cost_attr=None) -> Path:
+    """Write ``ds`` (CF-annotated) to ``path`` atomically (:func:`atomic_write`). With ``cost_attr``,
+    the CPU seconds the writing took are added to the file as that attribute (before the rename)."""
+    import time
     ds = annotate(ds)
     ds.attrs = clean_attrs(ds.attrs)
-    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+
+    def write(tmp):
+        c0 = time.process_time()
+        ds.to_netcdf(tmp, engine="netcdf4")
+        if cost_attr:
+            import netCDF4
+            with netCDF4.Dataset(tmp, "a") as nc:
+                nc.setncattr(cost_attr, float(time.process_time() - c0))
+    return atomic_write(path, write)
 
 
 def write_text(text: str, path) -> Path:

@@ -174,7 +174,9 @@ class RunControl:
 
     t_warmup: float = 20.0        # discarded before sampling [s]
     t_sample: float = 200.0       # maximum sampling time [s] (the simulated-time budget)
-    dt_sample: float = 1.0e-3     # interval between state samples [s]
+    dt_sample: float = 1.0e-3     # interval between state samples [s]; with tau_fraction > 0 the finest
+    tau_fraction: float = 0.0     # > 0: sample every tau_fraction x the correlation time measured in the
+                                  # warm-up (within dt_sample .. t_sample / 4096); 0 = every dt_sample
     target_rel_err: float = 0.0   # stop once theta's relative error is below this (0 = off)
     max_cpu_s: float = 0.0        # CPU budget of the event loop [s] (0 = none)
     min_t_sample: float = 0.0     # never stop on target before this much sampling [s]
@@ -188,8 +190,8 @@ class RunControl:
     progress_s: float = 30.0      # wall-clock seconds between progress lines (0 = silent)
 
     def __post_init__(self):
-        for k in ("t_warmup", "t_sample", "dt_sample", "target_rel_err", "max_cpu_s", "min_t_sample",
-                  "t_c", "v_stick", "T0", "cell_width", "progress_s"):
+        for k in ("t_warmup", "t_sample", "dt_sample", "tau_fraction", "target_rel_err", "max_cpu_s",
+                  "min_t_sample", "t_c", "v_stick", "T0", "cell_width", "progress_s"):
             object.__setattr__(self, k, _number(k, getattr(self, k)))
         object.__setattr__(self, "seed", _number("seed", self.seed, integer=True))
         for k in ("t_warmup", "target_rel_err", "max_cpu_s", "min_t_sample", "t_c", "v_stick", "T0",
@@ -204,6 +206,8 @@ class RunControl:
             raise ParameterError("dt_sample", "more than 5e7 samples; increase dt_sample")
         if self.seed < 0:
             raise ParameterError("seed", "must be >= 0")
+        if not 0 <= self.tau_fraction <= 1:
+            raise ParameterError("tau_fraction", f"must lie in [0, 1], got {self.tau_fraction}")
 
 
 def derive_seed(physics: Physics) -> int:

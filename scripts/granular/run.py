@@ -247,6 +247,62 @@ def rebase(st: State, ph: Physics):
         st.t_offset += shift
 
 
+SAMPLES_MIN = 4096     # adaptive sampling never takes fewer samples than this over t_sample
+
+
+TRACE_PER_DECADE = 16   # theta's error is evaluated at batches spaced this finely in log(batches)
+
+
+def next_evaluation(nb: int, rel: float, target: float) -> int:
+    """The batch after which theta's error is next evaluated: log-spaced (the error trace), sooner
+    when a target error could be reached (the error falls as 1/sqrt(batches)), and at MIN_BATCHES,
+    the first batch that may stop on target."""
+    nxt = max(nb + 1, int(math.ceil(nb * 10.0 ** (1.0 / TRACE_PER_DECADE))))
+    if target > 0 and math.isfinite(rel) and rel > 0:
+        nxt = min(nxt, max(nb + 1, int(0.9 * nb * (rel / target) ** 2)))
+    if nb < MIN_BATCHES:
+        nxt = min(nxt, MIN_BATCHES)
+    return nxt
+
+
+def set_sample_interval(st: State, dt: float):
+    """Sample every dt from the last sample on (the next sample at last + dt)."""
+    last = st.P[E.P_T0S] + (st.I[E.I_KS] - 1) * st.P[E.P_DT]
+    st.P[E.P_T0S], st.P[E.P_DT], st.I[E.I_KS] = last, dt, 1
+    st.ev_t[st.N] = last + dt
+    E.tree_update(st.N, st.ev_t, st.tree, st.tree_t, st.I[E.I_M])
+
+
+def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int, collisions: float, t: float):
+    """Samples to skip (an integer m >= 1: sample every m dt) from warm-up samples ``S`` (every dt,
+    over t s, with ``collisions`` particle collisions counted in it; pairs count twice).
+
+    theta's samples are needed only every tau_fraction x its integrated autocorrelation time
+    tau = (g - 1) dt / 2 (g = n err^2 / var, the statistical inefficiency from blocking): sampling
+    an exponentially correlated series every Delta costs coth(Delta / 2 tau) Delta / 2 tau - 1 of
+    the variance, 0.5 % at Delta = tau / 4. Profiles and histograms resample a particle only once it
+    has collided, so with them the interval is also at most tau_fraction x a particle's mean time
+    between collisions. Returns (m, tau, collision interval, plateau of the tau estimate)."""
+    nan = math.nan
+    if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
+        return 1, nan, nan, False
+    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
+    tz = S[:, E.S_TZ]
+    r = txy.mean() / tz.mean()
+    x = (txy - r * tz) / tz.mean()
+    err, plateau = stats.blocking_error(x)
+    var = float(x.var())
+    if not (plateau and var > 0 and math.isfinite(err)):
+        return 1, nan, nan, False                   # too short a warm-up to measure tau: keep dt
+    tau = max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0
+    want = ctrl.tau_fraction * tau
+    t_coll = n_particles * t / collisions if collisions > 0 else math.inf
+    if diag.profiles or diag.hist:
+        want = min(want, ctrl.tau_fraction * t_coll)
+    want = min(want, ctrl.t_sample / SAMPLES_MIN)
+    return max(1, int(want // dt)), tau, t_coll, plateau
+
+
 def _buffers(st: State, n: int, S, prof, hist):
     """The sample, profile and histogram accumulators for n samples: the given ones, else zeros."""
     if S is None:
@@ -300,6 +356,8 @@ def warm_jit():
                 ph = Physics(N=8, L=1.0, r_p=0.1, drive="static", a=0.0, g=0.0, boundary="periodic")
             st = make_state(ph, RunControl(dt_sample=1e-3, t_sample=1e-2), Diagnostics(hist=True))
             advance_samples(st, 2)
+            set_sample_interval(st, 2e-3)          # compiles tree_update for calls from Python
+            advance_samples(st, 1)
 
 
 # ---- results -------------------------------------------------------------------------------
@@ -367,24 +425,44 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     from .io import provenance
 
     log = log or (lambda msg: None)
+    c_jit = time.process_time()
     warm_jit()
+    c_jit = time.process_time() - c_jit
     wall0 = time.time()
+    c_setup = time.process_time()
     st = make_state(ph, ctrl, diag, T0=ctrl.T0 or None)
+    c_setup = time.process_time() - c_setup
     dt = ctrl.dt_sample
     budget = ctrl.max_cpu_s if ctrl.max_cpu_s > 0 else math.inf   # warm-up + sampling
-    # -- warm-up (discarded) --
+    # -- warm-up (discarded; its second half measures the correlation time) --
     n_warm = int(math.ceil(ctrl.t_warmup / dt))
     done = 0
     cpu_warm = 0.0
     chunk = max(1, int(round(1.0 / dt)))             # rebase clocks every simulated second
+    S_warm = np.zeros((n_warm if ctrl.tau_fraction > 0 else 0, E.NS))
+    C_half = None
     while done < n_warm and cpu_warm < budget:
-        k, c = advance_budgeted(st, min(n_warm - done, chunk), budget - cpu_warm)
+        m = min(n_warm - done, chunk)
+        if C_half is None and done >= n_warm // 2:
+            C_half = st.C.copy()
+        k, c = advance_budgeted(st, m, budget - cpu_warm, S=S_warm[done:done + m] if S_warm.size else None)
         rebase(st, ph)
         cpu_warm += c
         done += k
     warmup_complete = done >= n_warm
     if not warmup_complete:
         log(f"warm-up stopped by max_cpu_s after {done * dt:.4g} of {ctrl.t_warmup:g} s")
+    stride, tau, t_coll, tau_ok = 1, math.nan, math.nan, False
+    if S_warm.size and warmup_complete and C_half is not None:
+        half = S_warm[n_warm // 2:done]
+        coll = float(2 * (st.C[E.C_PP] - C_half[E.C_PP]) + (st.C[E.C_WALL] - C_half[E.C_WALL])
+                     + (st.C[E.C_PLATE] - C_half[E.C_PLATE]))
+        stride, tau, t_coll, tau_ok = sampling_stride(half, dt, ctrl, diag, ph.N, coll, half.shape[0] * dt)
+        if stride > 1:
+            dt = stride * ctrl.dt_sample
+            set_sample_interval(st, dt)
+        log(f"sampling every {dt:.4g} s (theta's correlation time in the warm-up {tau:.3g} s, "
+            f"a particle's time between collisions {t_coll:.3g} s)")
     warm_C = st.C.copy()
     st.C[:] = 0
     E_start = _energy(st)
@@ -401,6 +479,8 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     stop_reason = "t_sample"
     last_log = time.time()
     n_done = 0
+    c_loop = time.process_time()
+    next_eval = 1
     for b in range(nb_max):
         prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
         # the first batch takes at least one sample, even when the warm-up used up the budget
@@ -414,9 +494,13 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
         batch_sizes.append(k)
         if diag.profiles:
             profs.append(prof)
+        out_of_budget = k < spb or cpu >= budget
+        if nb < next_eval and not out_of_budget and nb < nb_max:
+            continue                  # theta's error costs O(samples): evaluated on a schedule
         th, th_err, plateau = _theta(S_all[:n_done]) if n_done >= 8 else (math.nan, math.nan, False)
         rel = abs(th_err / th) if th else math.nan
         trace.append((n_done * dt, cpu - cpu_warm, rel, th))
+        next_eval = next_evaluation(nb, rel, ctrl.target_rel_err)
         if ctrl.progress_s and time.time() - last_log > ctrl.progress_s:
             last_log = time.time()
             frac = nb / nb_max
@@ -424,7 +508,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             ncol = int(st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE])
             log(f"t_sim={n_done * dt:.4g} s ({100 * frac:.1f}% of t_sample), ETA {eta:.0f} s, "
                 f"theta={th:.5f}+-{th_err:.1e}, {ncol / max(cpu - cpu_warm, 1e-9):.3g} coll/s")
-        if k < spb or cpu >= budget:
+        if out_of_budget:
             stop_reason = "max_cpu_s"
             break
         if ctrl.target_rel_err > 0 and nb >= MIN_BATCHES and n_done * dt >= ctrl.min_t_sample \
@@ -435,11 +519,21 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             stop_reason = "no_steady_state"
             log("stopping: the kinetic energy keeps growing (no steady state, e.g. no dissipation)")
             break
+    c_loop = time.process_time() - c_loop
     S_all = S_all[:n_done]
     t_s = S_all.shape[0] * dt
     wall = time.time() - wall0
+    c_analysis = time.process_time()
     ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_sizes), hist, t_s, cpu - cpu_warm, wall,
-                  trace, stop_reason, E_start, warm_C, xr, provenance)
+                  trace, stop_reason, E_start, warm_C, xr, provenance, dt)
+    c_analysis = time.process_time() - c_analysis
+    ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), tau_theta_warmup_s=float(tau),
+                    tau_theta_plateau=int(tau_ok), collision_interval_warmup_s=float(t_coll))
+    # where the CPU time of the run went (the job's start, imports and writing: scripts/simulate.py)
+    ds.attrs.update(cost_jit_cpu_s=float(c_jit), cost_setup_cpu_s=float(c_setup),
+                    cost_warmup_cpu_s=float(cpu_warm), cost_event_loop_cpu_s=float(cpu - cpu_warm),
+                    cost_batch_analysis_cpu_s=float(max(c_loop - (cpu - cpu_warm), 0.0)),
+                    cost_analysis_cpu_s=float(c_analysis))
     ds.attrs["cpu_time_warmup_s"] = float(cpu_warm)
     ds.attrs["warmup_complete"] = int(warmup_complete)
     if not warmup_complete:
@@ -477,9 +571,8 @@ def _energy(st: State) -> float:
 
 
 def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, trace, stop_reason, E_start,
-             warm_C, xr, provenance):
+             warm_C, xr, provenance, dt):
     N = ph.N
-    dt = ctrl.dt_sample
     data = {}
     coords = {}
     th, th_err, th_plateau = _theta(S)

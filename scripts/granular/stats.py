@@ -35,6 +35,7 @@ refers to the n_k 2^k samples used there and is rescaled to the full length.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -82,8 +83,7 @@ def blocking_error(x, alpha: float = 0.01, correct: bool = True, min_blocks: int
         terms = n * (gam / s) ** 2
     terms = np.where(np.isfinite(terms), terms, 0.0)
     M = np.cumsum(terms[::-1])[::-1]
-    from scipy.stats import chi2     # imported here: scipy.stats costs ~0.5 s at start-up
-    q = chi2.ppf(1.0 - alpha, d - np.arange(d))  # M_j ~ chi^2 with d - j dof if uncorrelated
+    q = _chi2_quantiles(1.0 - alpha, d)   # M_j ~ chi^2 with d - j dof if uncorrelated
     plateau = False
     k = d - 2                         # the last level (2 blocks) cannot be judged nor used
     for lvl in range(d - 1):
@@ -100,6 +100,15 @@ def blocking_error(x, alpha: float = 0.01, correct: bool = True, min_blocks: int
         var *= max(1.0 + 2.0 * rho, 1.0)
     var *= used[k] / n_all                    # level k covers used[k] of the n_all samples
     return float(math.sqrt(var)), plateau
+
+
+@functools.lru_cache(maxsize=None)
+def _chi2_quantiles(p: float, d: int):
+    """chi2.ppf(p, d - j) for j = 0..d-1, as scipy.stats computes it (2 gammaincinv(k/2, p)), without
+    importing scipy.stats (about 1 s of every job's start-up)."""
+    from scipy.special import gammaincinv
+    k = d - np.arange(d)
+    return 2.0 * gammaincinv(k / 2.0, p)
 
 
 def naive_error(x):

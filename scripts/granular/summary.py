@@ -140,7 +140,8 @@ def layer_independent_samples(scene):
         if k in sc.variables:
             return float(sc[k])
         return float(sc.attrs[k]) if k in sc.attrs else math.nan
-    share = get("hist_samples") / (get("N") * get("sim_time_s") / get("dt_sample"))
+    dt = get("dt_sample_used") if math.isfinite(get("dt_sample_used")) else get("dt_sample")
+    share = get("hist_samples") / (get("N") * get("sim_time_s") / dt)
     n = min(get("hist_samples"), 2.0 * get("n_collisions_pp") * share)
     return float(n) if math.isfinite(n) else math.nan
 

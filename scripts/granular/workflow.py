@@ -197,7 +197,7 @@ def merge_diagnostics(requests: list[dict]) -> dict:
 def merge_control(requests: list[dict]) -> dict:
     """The most demanding run control of several scenes sharing one run.
 
-    Longest t_warmup, t_sample and min_t_sample; finest dt_sample, t_c and progress_s;
+    Longest t_warmup, t_sample and min_t_sample; finest dt_sample, tau_fraction, t_c and progress_s;
     target_rel_err: 0 (= never stop early) if any scene asks for it, else the smallest;
     max_cpu_s: 0 (= no budget) if any scene asks for it, else the largest. Any other field
     (T0, v_stick, fields added later) must be equal in all the scenes.
@@ -206,7 +206,7 @@ def merge_control(requests: list[dict]) -> dict:
     out = dataclasses.asdict(reqs[0])
     for k in ("t_warmup", "t_sample", "min_t_sample"):
         out[k] = max(getattr(r, k) for r in reqs)
-    for k in ("dt_sample", "t_c", "progress_s"):
+    for k in ("dt_sample", "tau_fraction", "t_c", "progress_s"):
         out[k] = min(getattr(r, k) for r in reqs)
     for k, pick in (("target_rel_err", min), ("max_cpu_s", max)):
         vals = [getattr(r, k) for r in reqs]
@@ -215,7 +215,7 @@ def merge_control(requests: list[dict]) -> dict:
     return out
 
 
-_CONTROL_MERGED = ("t_warmup", "t_sample", "min_t_sample", "dt_sample", "t_c", "progress_s",
+_CONTROL_MERGED = ("t_warmup", "t_sample", "min_t_sample", "dt_sample", "tau_fraction", "t_c", "progress_s",
                    "target_rel_err", "max_cpu_s", "seed")
 _DIAGNOSTICS_MERGED = ("profiles", "hist", "budget", "z_min", "z_max", "dz", "hist_z_lo", "hist_z_hi",
                        "hist_v_max", "hist_bins")

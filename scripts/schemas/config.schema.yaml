@@ -200,6 +200,15 @@ $defs:
       t_warmup: {type: number, minimum: 0}
       t_sample: {type: number, exclusiveMinimum: 0}
       dt_sample: {type: number, exclusiveMinimum: 0}
+      tau_fraction:
+        description: >
+          > 0: sample every tau_fraction x theta's correlation time measured in the warm-up (and, with
+          profiles or histograms, x a particle's time between collisions), within dt_sample ..
+          t_sample / 4096; 0: every dt_sample
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.0
       target_rel_err: {type: number, minimum: 0}
       max_cpu_s: {type: number, minimum: 0}
       min_t_sample: {type: number, minimum: 0}

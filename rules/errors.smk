@@ -64,6 +64,7 @@ rule cost_table:
         figures=expand(f"{FIGURES}/{{fig}}.pdf", fig=FIGS + ["error_vs_runtime"]),
         summary=f"{RESULTS}/summary.csv",
         other=lambda w: globals().get("VALIDATION_OUTPUTS", []),  # rules/validation.smk, if included
+        runs=sorted({f"{RESULTS}/runs/{k}.nc" for s in SCENES for k in PLAN.scene_runs(s)}),  # cost breakdown
     output:
         md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),
         data=f"{FIGURES}/COST.json",

@@ -12,7 +12,7 @@ from granular.io import provenance
 from granular.workflow import log_to
 
 
-def main(jobs, groups, md, data, benchmarks=None, planned_dirs=(), log=print):
+def main(jobs, groups, md, data, benchmarks=None, planned_dirs=(), log=print, runs=()):
     jobs = dict(jobs)
     groups = {k: list(v) for k, v in groups.items()}
     if benchmarks:                       # other rule files' jobs join the total
@@ -20,6 +20,7 @@ def main(jobs, groups, md, data, benchmarks=None, planned_dirs=(), log=print):
         jobs.update(extra)
         groups.setdefault("all", []).extend(extra)
     t = ER.cost_tables(jobs, groups)
+    t["simulate_breakdown"] = ER.simulation_breakdown(runs, t["jobs"])
     Path(md).parent.mkdir(parents=True, exist_ok=True)
     Path(md).write_text(ER.cost_markdown(t))
     Path(data).parent.mkdir(parents=True, exist_ok=True)
@@ -36,7 +37,7 @@ if "snakemake" in globals():
     sm = snakemake  # noqa: F821
     with log_to(sm.log[0]) as log:
         main(sm.params.jobs, sm.params.groups, sm.output.md, sm.output.data, sm.params.benchmarks,
-             sm.params.planned_dirs, log)
+             sm.params.planned_dirs, log, runs=list(sm.input.runs))
 elif __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--jobs", required=True)

@@ -76,3 +76,25 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
 def test_figure_starts_where_the_run_trusts_its_error():
     from granular import run
     assert ER.FIRST_BATCH == run.MIN_BATCHES
+
+
+def test_simulation_breakdown_sums_the_phases_and_the_rest(tmp_path):
+    import xarray as xr
+    from granular import errors as ER
+    files = []
+    for i, loop in enumerate((2.0, 3.0)):
+        p = tmp_path / f"r{i}.nc"
+        attrs = {f"cost_{k}_cpu_s": 0.1 for k, _ in ER.SIM_PHASES}
+        attrs["cost_event_loop_cpu_s"] = loop
+        xr.Dataset(attrs=attrs).to_netcdf(p)
+        files.append(p)
+    jobs = {"simulate/a": {"rule": "simulate", "cpu_time": 4.0}, "simulate/b": {"rule": "simulate", "cpu_time": 5.0},
+            "fig1": {"rule": "fig1", "cpu_time": 9.0}}
+    b = ER.simulation_breakdown(files, jobs)
+    assert b["runs"] == 2 and b["phases_cpu_s"]["event_loop"] == 5.0
+    assert b["benchmark_cpu_s"] == 9.0
+    assert abs(b["outside_cpu_s"] - (9.0 - 5.0 - 2 * 0.1 * (len(ER.SIM_PHASES) - 1))) < 1e-12
+    md = ER.cost_markdown({"total": {"measured": 1, "jobs": 1, "cpu_time_s": 1.0, "wall_time_s": 1.0, "max_rss_mb": 1.0,
+                                     "wall_time_2cores_estimate_s": 1.0}, "per_figure": {}, "per_rule": {},
+                           "missing": [], "simulate_breakdown": b})
+    assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| outside the script | 3.2 | 35.6% |" in md

@@ -246,6 +246,33 @@ def cost_tables(jobs: dict, groups: dict):
             "jobs": {j: {**jobs[j], **(bench[j] or {})} for j in jobs}}
 
 
+SIM_PHASES = (("startup", "process start and Snakemake's script preamble"), ("imports", "imports"),
+              ("jit", "loading the JIT cache"), ("setup", "initial state"), ("warmup", "warm-up"),
+              ("event_loop", "event loop and sampling"), ("batch_analysis", "in-loop error estimates"),
+              ("analysis", "error analysis and dataset"), ("write", "writing the netCDF file"))
+
+
+def simulation_breakdown(run_files, jobs: dict):
+    """Where the simulate jobs' CPU time goes: the runs' ``cost_<phase>_cpu_s`` attributes summed,
+    and the rest of the jobs' benchmark CPU time (outside the script: Snakemake's job start)."""
+    import netCDF4
+    total = {k: 0.0 for k, _ in SIM_PHASES}
+    n = 0
+    for p in run_files:
+        with netCDF4.Dataset(p) as nc:
+            attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+        if "cost_event_loop_cpu_s" not in attrs:
+            continue
+        n += 1
+        for k, _ in SIM_PHASES:
+            v = float(attrs.get(f"cost_{k}_cpu_s", math.nan))
+            total[k] += v if math.isfinite(v) else 0.0
+    bench = sum(float(v.get("cpu_time", 0.0) or 0.0) for j, v in jobs.items() if v.get("rule") == "simulate"
+                and math.isfinite(float(v.get("cpu_time", math.nan) or math.nan)))
+    return {"runs": n, "phases_cpu_s": total, "benchmark_cpu_s": float(bench),
+            "outside_cpu_s": float(bench - sum(total.values()))}
+
+
 def _fmt_s(x):
     return f"{x:,.1f}" if x < 1e4 else f"{x:,.0f}"
 
@@ -272,6 +299,18 @@ def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
             lines.append(f"| `{name}` | {r['jobs']}{meas} | {_fmt_s(r['cpu_time_s'])} | {_fmt_s(r['wall_time_s'])} "
                          f"| {_fmt_s(r['longest_job_s'])} | {r['max_rss_mb']:.0f} |")
         lines.append("")
+    b = t.get("simulate_breakdown")
+    if b and b["runs"]:
+        tot_b = max(b["benchmark_cpu_s"], 1e-9)
+        lines += ["## Where a simulation's CPU time goes", "",
+                  f"Summed over {b['runs']} simulate jobs, from each run file's `cost_*_cpu_s` attributes "
+                  "(scripts/simulate.py and granular.run time each phase); the rest of the jobs' benchmark CPU "
+                  "time is spent outside the script (Snakemake starting the job).", "",
+                  "| phase | CPU time [s] | share of the jobs' CPU time |", "|---|---:|---:|"]
+        for k, label in SIM_PHASES:
+            lines.append(f"| {label} | {_fmt_s(b['phases_cpu_s'][k])} | {b['phases_cpu_s'][k] / tot_b:.1%} |")
+        lines += [f"| outside the script | {_fmt_s(b['outside_cpu_s'])} | {b['outside_cpu_s'] / tot_b:.1%} |",
+                  f"| **all simulate jobs (benchmarks)** | {_fmt_s(b['benchmark_cpu_s'])} | 100% |", ""]
     if t["missing"]:
         lines += ["## Missing benchmarks", "", "Jobs without a benchmark file (not run in this results/ tree):", ""]
         lines += [f"* `{j}`" for j in t["missing"]] + [""]

@@ -3,9 +3,28 @@
 # use the Snakefile's globals (config, RESULTS, PLAN, FIGURE_SCENES, wf) when called.
 
 
+def code_version(script):
+    """A rule's code fingerprint: its script and every granular module that script imports, as
+    normalised syntax trees (comments, docstrings and formatting do not count). Passed as a param,
+    so an edited function reruns exactly the rules whose code imports it; the profiles drop
+    Snakemake's own `code` trigger, which reruns on any edit of a script file."""
+    return fingerprint(Path(workflow.basedir) / "scripts" / script)
+
+
+def logs(name):
+    """The log file of a job: results/logs/<name>.log."""
+    return f"{RESULTS}/logs/{name}.log"
+
+
+def benchmarks(name):
+    """The benchmark file of a job: results/benchmarks/<name>.tsv (read by the cost table)."""
+    return f"{RESULTS}/benchmarks/{name}.tsv"
+
+
 def _match_frequency():
     """granular.theory.match_frequency, or None (dry runs before the theory exists)."""
-    if not any("match_frequency" in sc for sc in config["scenes"].values()):
+    scenes = {**config["scenes"], **(config.get("validity_scenes") or {})}
+    if not any("match_frequency" in sc for sc in scenes.values()):
         return None
     try:
         from granular.theory import match_frequency

@@ -16,9 +16,9 @@ rule theory_accuracy:
         quick=bool(ERRORS["theory_accuracy_quick"]),
         code_version=code_version("theory_accuracy.py"),
     log:
-        f"{RESULTS}/logs/theory_accuracy.log",
+        logs("theory_accuracy"),
     benchmark:
-        f"{RESULTS}/benchmarks/theory_accuracy.tsv"
+        benchmarks("theory_accuracy")
     threads: 1
     resources:
         mem_mb=1000,
@@ -45,9 +45,9 @@ rule error_vs_runtime:
         points_per_decade=int(ERRORS["points_per_decade"]),
         code_version=code_version("plot_error_vs_runtime.py"),
     log:
-        f"{RESULTS}/logs/error_vs_runtime.log",
+        logs("error_vs_runtime"),
     benchmark:
-        f"{RESULTS}/benchmarks/error_vs_runtime.tsv"
+        benchmarks("error_vs_runtime")
     threads: 1
     resources:
         mem_mb=1000,
@@ -63,7 +63,7 @@ rule cost_table:
     input:
         figures=expand(f"{FIGURES}/{{fig}}.pdf", fig=FIGS + ["error_vs_runtime"]),
         summary=f"{RESULTS}/summary.csv",
-        other=lambda w: globals().get("VALIDATION_OUTPUTS", []),  # rules/validation.smk, if included
+        other=VALIDATION_OUTPUTS,
         runs=sorted({f"{RESULTS}/runs/{k}.nc" for s in SCENES for k in PLAN.scene_runs(s)}),  # cost breakdown
     output:
         md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),
@@ -75,9 +75,9 @@ rule cost_table:
         planned_dirs=["simulate", "aggregate", "theory", "cost_table"],
         code_version=code_version("cost_table.py"),
     log:
-        f"{RESULTS}/logs/cost_table.log",
+        logs("cost_table"),
     benchmark:
-        f"{RESULTS}/benchmarks/cost_table.tsv"
+        benchmarks("cost_table")
     threads: 1
     resources:
         mem_mb=1000,

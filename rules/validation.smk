@@ -43,9 +43,9 @@ rule validation_scene:
         code_version=code_version("validate.py"),
         validation_version=VALIDATION_VERSION,
     log:
-        f"{RESULTS}/logs/validation/{{vscene}}.log",
+        logs(f"validation/{{vscene}}"),
     benchmark:
-        f"{RESULTS}/benchmarks/validation/{{vscene}}.tsv"
+        benchmarks(f"validation/{{vscene}}")
     group:
         "validation"  # cluster only (profiles/slurm)
     threads: 1
@@ -69,9 +69,9 @@ rule validation_speed:
         code_version=code_version("validate.py"),
         validation_version=VALIDATION_VERSION,
     log:
-        f"{RESULTS}/logs/validation/speed.log",
+        logs("validation/speed"),
     benchmark:
-        f"{RESULTS}/benchmarks/validation/speed.tsv"
+        benchmarks("validation/speed")
     threads: 2
     resources:
         mem_mb=1500,  # ~2 x the measured peak (483-508 MB: the N = 32000 state)
@@ -94,9 +94,9 @@ rule validation_report:
     params:
         code_version=code_version("plot_validation.py"),
     log:
-        f"{RESULTS}/logs/validation/report.log",
+        logs("validation/report"),
     benchmark:
-        f"{RESULTS}/benchmarks/validation/report.tsv"
+        benchmarks("validation/report")
     threads: 1
     resources:
         mem_mb=1000,

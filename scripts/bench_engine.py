@@ -19,23 +19,9 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from granular import engine as E  # noqa: E402
 from granular import run as R  # noqa: E402
 from granular.params import Diagnostics, Physics, RunControl  # noqa: E402
-
-
-def _rate(st, n_samples, repeats):
-    """Median collisions/s and events/s over ``repeats`` stretches of ``n_samples`` samples."""
-    coll, ev, sim = [], [], []
-    for _ in range(repeats):
-        c0 = st.C.copy()
-        _, _, _, cpu = R.advance_samples(st, n_samples)
-        d = st.C - c0
-        ncol = d[E.C_PP] + d[E.C_WALL] + d[E.C_PLATE]
-        coll.append(ncol / cpu)
-        ev.append(d[E.C_EVENTS] / cpu)
-        sim.append(n_samples * st.P[E.P_DT] / cpu)
-    return statistics.median(coll), statistics.median(ev), statistics.median(sim)
+from granular.validation.speed import loop_rates, periodic  # noqa: E402  (shared with the speed scene)
 
 
 def fig1a(repeats, t_each):
@@ -44,25 +30,8 @@ def fig1a(repeats, t_each):
     st = R.make_state(ph, ctrl, Diagnostics(profiles=True, z_max=0.2, budget=True))
     R.advance_samples(st, 10000)                  # warm-up: 10 s
     R.rebase(st, ph)
-    c, e, s = _rate(st, int(t_each / 1e-3), repeats)
+    c, e, s = loop_rates(st, int(t_each / 1e-3), repeats)
     return {"collisions_per_s": c, "events_per_s": e, "sim_s_per_cpu_s": s}
-
-
-def periodic(N, phi, repeats, n_coll_target):
-    r = 0.5
-    L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
-    ph = Physics(N=N, r_p=r, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0, boundary="periodic")
-    # sample interval ~ 1/4 of the mean free time, so sampling costs little
-    chi = (1 - phi / 2) / (1 - phi) ** 3
-    n = N / L ** 3
-    omega = 4 * math.sqrt(math.pi) * n * (2 * r) ** 2 * chi      # Enskog rate at T = 1
-    dt = 4.0 / omega
-    st = R.make_state(ph, RunControl(dt_sample=dt, seed=1, T0=1.0), Diagnostics(profiles=False, budget=False))
-    R.advance_samples(st, max(5, int(2 * 3 / (omega * dt))))     # melt the lattice: ~3 coll/particle
-    n_samples = max(5, int(n_coll_target / (0.5 * N * omega * dt)))
-    c, e, _ = _rate(st, n_samples, repeats)
-    return {"N": N, "phi": phi, "collisions_per_s": c, "events_per_s": e,
-            "us_per_collision": 1e6 / c, "cells_per_side": int(st.I[E.I_NCX])}
 
 
 def first_collision_latency(repeats=3):

@@ -22,8 +22,7 @@ def main(scene, settings, out, versions=None, log=print):
     warm_jit()
     log(f"validation scene {scene}: {settings}")
     if scene == "speed":
-        import bench_engine
-        ds = V.scene_speed(settings, bench_engine.periodic)
+        ds = V.scene_speed(settings)
         for phi, c in zip(ds["phi"].values, ds["collisions_per_s"].values):
             log(f"  N = {ds.attrs['N']}, phi = {phi:g}: {c:.4g} collisions/s")
     else:

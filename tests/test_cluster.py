@@ -153,6 +153,10 @@ def test_compare_datasets_is_value_for_value_but_ignores_timing():
     d = _ds()
     d["extra"] = ((), 1.0)
     assert any("variables differ" in p for p in C.compare_datasets(a, d))
+    e = _ds(cost_event_loop_cpu_s=3.0)                                  # a run's cost breakdown is a clock
+    e["cost_jit_cpu_s"] = ((), 0.5)
+    assert C.compare_datasets(_ds(cost_event_loop_cpu_s=1.0), e) == []
+    assert any("costly" in p for p in C.compare_datasets(_ds(costly=1), _ds(costly=2)))   # only the prefix
 
 
 def test_compare_trees_needs_the_slurm_job_ids(tmp_path):

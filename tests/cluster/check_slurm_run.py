@@ -27,6 +27,17 @@ from snakemake_log import parse_jobs  # noqa: E402  (tests/snakemake_log.py)
 # (a scene file holds its runs' attributes as variables along the grid, hence the overlap)
 TIMING_ATTRS = {"trace_cpu_time", "time_per_eval_s", "wall_time_s", "cpu_time_s", "cpu_time_warmup_s",
                 "created", "slurm_job_id"}
+TIMING_PREFIX = "cost_"          # a run's cost breakdown (cost_event_loop_cpu_s, ...)
+
+
+class _Timing(set):
+    """TIMING_ATTRS and every cost_* name."""
+
+    def __contains__(self, name):
+        return super().__contains__(name) or str(name).startswith(TIMING_PREFIX)
+
+
+TIMING_ATTRS = _Timing(TIMING_ATTRS)
 TIMING_VARS = TIMING_ATTRS
 # compared trees (relative to the results dir); error_vs_runtime.nc is CPU time against error
 COMPARED = ("runs", "scenes", "theory", "figures")

@@ -3,7 +3,7 @@
 # granular/stability.py), then results/stability/summary.nc and paper_figures/STABILITY.md.
 # Config: the top-level `stability:` section (level quick|full, optional case list).
 from granular import fingerprint as fp  # noqa: E402
-from granular import stability as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
+from granular.stability import runner as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
 
 STAB = config.get("stability") or {}
 STAB_LEVEL = STAB.get("level", "full")
@@ -34,7 +34,7 @@ def stability_case_version(case):
     return "-".join(parts)
 
 
-STAB_RUNNER = ("run_case", "write_case")  # granular.stability functions every case job runs
+STAB_RUNNER = ("run_case", "write_case")  # granular.stability.runner functions every case job runs
 # what the `stability` target (and `all`) builds: nothing without a stability section
 STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md"] if "stability" in config else []
 

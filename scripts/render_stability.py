@@ -8,7 +8,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from granular.stability import render_markdown  # noqa: E402
+from granular.stability.report import render_markdown  # noqa: E402
 from granular.io import write_text  # noqa: E402
 from granular.workflow import log_to  # noqa: E402
 

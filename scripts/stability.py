@@ -1,4 +1,4 @@
-"""Run one numerical-stability case, or combine the cases into the summary (granular.stability).
+"""Run one numerical-stability case, or combine the cases into the summary (granular.stability.runner).
 
 Snakemake: rule ``stability_case`` (one case -> results/stability/cases/<case>.nc) and rule
 ``stability_summary`` (all case files -> results/stability/summary.nc).
@@ -14,7 +14,9 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from granular import stability as S  # noqa: E402
+from granular.stability import runner  # noqa: E402
+# STABILITY_VERSION (this script's fingerprint) also versions paper_figures/STABILITY.md
+from granular.stability import report  # noqa: E402, F401
 from granular.workflow import log_to  # noqa: E402
 
 
@@ -22,9 +24,9 @@ def run_one(case, level, wall_s, out, log=print):
     from granular.run import warm_jit
     warm_jit()                       # compile/load before forking, so the guard times the case only
     log(f"stability case {case} (level {level}, wall-clock guard {wall_s:g} s)")
-    rec = S.run_case(case, level, wall_s=wall_s, log=log)
+    rec = runner.run_case(case, level, wall_s=wall_s, log=log)
     log(f"{'PASS' if rec.passed else 'FAIL'} in {rec.wall_s:.1f} s: {rec.outcome}")
-    S.write_case(rec, out)
+    runner.write_case(rec, out)
     return rec
 
 
@@ -34,7 +36,7 @@ def _cli(argv=None):
     r = sub.add_parser("run")
     r.add_argument("cases", nargs="+")
     r.add_argument("--out-dir", required=True)
-    r.add_argument("--level", choices=S.LEVELS, default="quick")
+    r.add_argument("--level", choices=runner.LEVELS, default="quick")
     r.add_argument("--wall-s", type=float, default=None)
     s = sub.add_parser("summary")
     s.add_argument("files", nargs="+")
@@ -42,18 +44,18 @@ def _cli(argv=None):
     sub.add_parser("list")
     a = ap.parse_args(argv)
     if a.cmd == "list":
-        print("\n".join(S.case_names()))
+        print("\n".join(runner.case_names()))
         return 0
     if a.cmd == "summary":
-        S.combine(a.files, a.out)
+        runner.combine(a.files, a.out)
         return 0
-    bad = [c for c in a.cases if c not in S.CASES]
+    bad = [c for c in a.cases if c not in runner.CASES]
     if bad:
         print(f"error: unknown case(s) {bad}; see `stability.py list`", file=sys.stderr)
         return 2
     fails = 0
     for c in a.cases:
-        wall = a.wall_s if a.wall_s is not None else S.CASES[c]["wall"][a.level]
+        wall = a.wall_s if a.wall_s is not None else runner.CASES[c]["wall"][a.level]
         rec = run_one(c, a.level, wall, os.path.join(a.out_dir, f"{c}.nc"))
         fails += not rec.passed
     return 1 if fails else 0
@@ -63,7 +65,7 @@ if "snakemake" in globals():
     sm = snakemake  # noqa: F821
     with log_to(sm.log[0]) as log:
         if sm.rule == "stability_summary":
-            S.combine(list(sm.input), sm.output[0])
+            runner.combine(list(sm.input), sm.output[0])
             log(f"summary of {len(sm.input)} cases -> {sm.output[0]}")
         else:
             run_one(sm.params.case, sm.params.level, float(sm.params.wall_s), sm.output[0], log)

@@ -11,7 +11,8 @@ import xarray as xr
 import yaml
 
 from snakemake_log import parse_jobs
-from test_workflow import ROOT, copy_repo, planned_jobs, snakemake
+from conftest import minimal_repo as copy_repo
+from test_workflow import ROOT, planned_jobs, snakemake
 
 sys.path.insert(0, str(ROOT / "tests" / "cluster"))
 import check_slurm_run as C  # noqa: E402

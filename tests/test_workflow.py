@@ -16,7 +16,7 @@ import yaml
 
 from granular import workflow as wf
 from granular.params import Diagnostics, Physics, RunControl, derive_seed
-from granular.stability import minimal_repo
+from conftest import BAD_CONFIGS, minimal_repo
 from snakemake_log import parse_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -267,21 +267,26 @@ def test_single_figure_target_builds_only_its_needs(tmp_path):
 @pytest.mark.parametrize("edit, expect", [
     ("unknown key", "foo"),
     ("nonsense", "r_p"),
+    *[(name, f"'{key}'") for name, (_, key) in BAD_CONFIGS.items()],      # the key, quoted
 ])
 def test_bad_config_fails_before_any_job(tmp_path, edit, expect):
     d = copy_repo(tmp_path / "repo")
     cfg = load(TEST_CONFIG)
     if edit == "unknown key":
         cfg["scenes"]["fig2"]["diagnostics"]["foo"] = 1
-    else:
+    elif edit == "nonsense":
         cfg["scenes"]["fig4"]["grid"]["N"] = [5]
         cfg["scenes"]["fig4"]["physics"]["r_p"] = 0.03
+    else:
+        BAD_CONFIGS[edit][0](cfg)
     (d / "bad.yaml").write_text(yaml.safe_dump(cfg))
     r = snakemake(d, "-n", "--configfile", "bad.yaml", "--replace-workflow-config")
     assert r.returncode != 0
     msg = r.stdout + r.stderr
     assert expect in msg and "Job stats" not in msg
     assert not (d / "results").exists() or not any((d / "results").rglob("*.nc"))
+    if edit in BAD_CONFIGS:           # one-scene configs: no file at all under results/
+        assert not (d / "results").exists() or not any(x.is_file() for x in (d / "results").rglob("*"))
     assert "properties:" not in msg and "$schema" not in msg          # no dump of the schema
     line = next(ln for ln in msg.splitlines() if ln.startswith("Invalid config"))
     assert f"'{expect}'" in line or expect in line

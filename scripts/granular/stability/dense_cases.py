@@ -9,8 +9,18 @@ import numpy as np
 
 from .. import checks as CK
 from .common import nan_max, short
-from .probes import (OVERLAP_TOL, PLATE_TOL, T_C_DEFAULT, Worst, engine_counts, engine_modules, finite_outputs,
-                     set_guards, state_check, timed_simulate)
+from .probes import (
+    OVERLAP_TOL,
+    PLATE_TOL,
+    T_C_DEFAULT,
+    Worst,
+    engine_counts,
+    engine_modules,
+    finite_outputs,
+    set_guards,
+    state_check,
+    timed_simulate,
+)
 from .record import Record
 
 

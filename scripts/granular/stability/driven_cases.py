@@ -8,8 +8,19 @@ import numpy as np
 
 from .. import checks as CK
 from .common import short
-from .probes import (OVERLAP_TOL, PLATE_TOL, Worst, engine_counts, engine_modules, engine_plate_health,
-                     finite_outputs, plate_contact_checks, set_guards, state_check, timed_simulate)
+from .probes import (
+    OVERLAP_TOL,
+    PLATE_TOL,
+    Worst,
+    engine_counts,
+    engine_modules,
+    engine_plate_health,
+    finite_outputs,
+    plate_contact_checks,
+    set_guards,
+    state_check,
+    timed_simulate,
+)
 from .record import Record
 
 

@@ -9,8 +9,17 @@ import numpy as np
 
 from .. import checks as CK
 from .common import nan_max, rel_err, short
-from .probes import (OVERLAP_TOL, PLATE_TOL, Worst, engine_counts, engine_modules, engine_plate_health,
-                     plate_contact_checks, set_guards, state_check)
+from .probes import (
+    OVERLAP_TOL,
+    PLATE_TOL,
+    Worst,
+    engine_counts,
+    engine_modules,
+    engine_plate_health,
+    plate_contact_checks,
+    set_guards,
+    state_check,
+)
 from .record import Record
 
 

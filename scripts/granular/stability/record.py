@@ -61,6 +61,7 @@ def _plain(v):
 def records_to_dataset(records):
     """One row per case along dim ``case`` (strings, counts, times, metrics as JSON)."""
     import xarray as xr
+
     from ..io import provenance
     recs = [r if isinstance(r, Record) else Record(**r) for r in records]
     cases = [r.case for r in recs]

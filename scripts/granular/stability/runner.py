@@ -127,6 +127,7 @@ def write_case(rec: Record, path):
 def combine(paths, out):
     """Concatenate per-case files into the summary (in the given order)."""
     import xarray as xr
+
     from ..io import write_netcdf
     recs = []
     for p in paths:

@@ -10,7 +10,6 @@ from .. import checks as CK
 from .common import nan_max, rel_err, short
 from .record import Record
 
-
 FG_TOL = 1e-13
 
 
@@ -26,8 +25,9 @@ def fg_limits_checks(m):
 
 def case_theory_FG_limits(level):
     """F and G as theta -> 0 (down to the smallest subnormal) and -> 1 (to 1 ulp) against mpmath."""
-    from .. import theory as T
     import mpmath as mp
+
+    from .. import theory as T
     tiny = [5e-324, 1e-300, 1e-100, 1e-30, 1e-17]            # 0 < theta < eps/2: 1 - theta rounds to 1
     ths0 = [1e-16, 1e-12, 1e-8]
     ths1 = [float(np.nextafter(1.0, 0.0)), 1 - 2.0 ** -50, 1 - 1e-15, 1 - 1e-12, 1 - 1e-9,
@@ -259,6 +259,7 @@ def case_theory_psi_mc(level):
 def _theta11_mp(e_p, dps=60):
     """Root of eq. (11) F(theta; e_p) = (1 - e_p) G(theta) at dps digits (closed forms in mpmath)."""
     import mpmath as mp
+
     from .. import theory as T
     with mp.workdps(dps):
         e = mp.mpf(e_p)
@@ -313,6 +314,7 @@ def _solve_mp_triangle(N, r_p, L, e_p, e_w, a, f, g, start, dps=40):
     """Eqs. (4), (5) for the triangle drive solved in mpmath (FG_mp, psi_triangle_mp): returns
     (T_xy, T_z) by Newton iteration from ``start`` in log variables."""
     import mpmath as mp
+
     from .. import theory as T
     with mp.workdps(dps):
         N, r_p, L, e_p, e_w, a, f, g = (mp.mpf(x) for x in (N, r_p, L, e_p, e_w, a, f, g))

@@ -22,7 +22,7 @@ min_version("9.0")
 
 sys.path.insert(0, str(Path(workflow.basedir) / "scripts"))
 from granular import workflow as wf  # noqa: E402  (pure Python: grid expansion, run merging, names)
-from granular.fingerprint import fingerprint  # noqa: E402
+from granular.fingerprint import fingerprint, function_fingerprint, source_fingerprint  # noqa: E402
 
 
 # A --configfile replaces config.yaml; it is never merged into it (the scenes would mix). That is

@@ -11,6 +11,19 @@ def code_version(script):
     return fingerprint(Path(workflow.basedir) / "scripts" / script)
 
 
+def stability_case_version(case):
+    """A case reruns when the code it exercises changes: its own function and what that uses
+    (granular.fingerprint.function_fingerprint), the runner, and, for the bad-input cases, the
+    command line they run (scripts/simulate.py)."""
+    fn = _stab.CASES[case]["fn"]
+    parts = [function_fingerprint(fn.__module__, fn.__name__),
+             source_fingerprint(Path(workflow.basedir) / "scripts/stability.py")]
+    parts += [function_fingerprint(_stab.__name__, name, exclude=("CASES",)) for name in STAB_RUNNER]
+    if _stab.CASES[case]["group"] == "input":
+        parts.append(code_version("simulate.py"))
+    return "-".join(parts)
+
+
 def logs(name):
     """The log file of a job: results/logs/<name>.log."""
     return f"{RESULTS}/logs/{name}.log"

@@ -1,8 +1,7 @@
-# Numerical-stability suite (issue 7): stiff and extreme cases that must never hang and never
-# silently lie. One job per case (each under its own wall-clock guard, see
-# granular/stability.py), then results/stability/summary.nc and paper_figures/STABILITY.md.
+# Numerical-stability suite: stiff and extreme cases that must never hang and never silently lie.
+# One job per case (each under its own wall-clock guard, granular/stability/runner.py), then
+# results/stability/summary.nc and paper_figures/STABILITY.md.
 # Config: the top-level `stability:` section (level quick|full, optional case list).
-from granular import fingerprint as fp  # noqa: E402
 from granular.stability import runner as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
 
 STAB = config.get("stability") or {}
@@ -14,24 +13,6 @@ if _unknown_cases:
                         f"known: {_stab.case_names()}")
 STAB_WALL = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_LEVEL]) for c in STAB_CASES}
 STABILITY_VERSION = fingerprint(Path(workflow.basedir) / "scripts/stability.py")  # summary, report
-
-
-def stability_case_version(case):
-    """A case reruns when the code it exercises changes: its own function and what that uses
-    (granular.fingerprint.function_fingerprint), the runner, and, for the bad-input cases, the
-    command line and the workflow files they run."""
-    import hashlib
-    fn = _stab.CASES[case]["fn"]
-    parts = [fp.function_fingerprint(fn.__module__, fn.__name__),
-             fp.source_fingerprint(Path(workflow.basedir) / "scripts/stability.py")]
-    parts += [fp.function_fingerprint(_stab.__name__, name, exclude=("CASES",)) for name in STAB_RUNNER]
-    if _stab.CASES[case]["group"] == "input":
-        base = Path(workflow.basedir)
-        parts.append(code_version("simulate.py"))
-        parts.append(fingerprint("workflow", "params"))
-        files = [base / "Snakefile", base / "scripts/schemas/config.schema.yaml", *sorted((base / "rules").glob("*.smk"))]
-        parts += [hashlib.sha256(f.read_bytes()).hexdigest()[:16] for f in files]
-    return "-".join(parts)
 
 
 STAB_RUNNER = ("run_case", "write_case")  # granular.stability.runner functions every case job runs
@@ -63,9 +44,9 @@ rule stability_case:
         wall_s=lambda w: STAB_WALL[w.stab_case],
         code_version=lambda w: stability_case_version(w.stab_case),
     log:
-        f"{RESULTS}/logs/stability/{{stab_case}}.log",
+        logs(f"stability/{{stab_case}}"),
     benchmark:
-        f"{RESULTS}/benchmarks/stability/{{stab_case}}.tsv"
+        benchmarks(f"stability/{{stab_case}}")
     group:
         "stability"  # cluster only (profiles/slurm)
     threads: 1
@@ -88,9 +69,9 @@ rule stability_summary:
         cases=STAB_CASES,
         stability_version=STABILITY_VERSION,
     log:
-        f"{RESULTS}/logs/stability/summary.log",
+        logs("stability/summary"),
     benchmark:
-        f"{RESULTS}/benchmarks/stability/summary.tsv"
+        benchmarks("stability/summary")
     threads: 1
     resources:
         mem_mb=1000,
@@ -108,11 +89,11 @@ rule render_stability:
     output:
         report(f"{FIGURES}/STABILITY.md", category="Summary"),
     params:
-        stability_version=STABILITY_VERSION,
+        code_version=code_version("render_stability.py"),
     log:
-        f"{RESULTS}/logs/stability/render.log",
+        logs("stability/render"),
     benchmark:
-        f"{RESULTS}/benchmarks/stability/render.tsv"
+        benchmarks("stability/render")
     threads: 1
     resources:
         mem_mb=1000,

@@ -15,14 +15,14 @@ import time
 _CPU0, _WALL0 = time.process_time(), time.time()   # first: what came before is the job's start-up
 
 import argparse  # noqa: E402
-import dataclasses  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from granular.io import write_netcdf  # noqa: E402
-from granular.params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed  # noqa: E402
+from granular.params import (BOUNDARIES, DRIVES, Diagnostics, ParameterError, Physics, RunControl,  # noqa: E402
+                             build, derive_seed, describe, spec)
 
 
 def process_age_s() -> float:
@@ -90,44 +90,25 @@ def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None
         stream.close()
 
 
-def _add_fields(p: argparse.ArgumentParser, cls, group: str, helps: dict):
+def _add_fields(p: argparse.ArgumentParser, cls, group: str):
+    """One option per field of ``cls``; name, unit, help and default come from granular.params."""
     g = p.add_argument_group(group)
-    for f in dataclasses.fields(cls):
-        flag = "--" + f.name.replace("_", "-")
-        kw = {"dest": f"{group}.{f.name}", "default": None, "metavar": f.name.upper(),
-              "help": helps.get(f.name, "") + f" (default {f.default})"}
-        if f.type in ("bool", bool):
-            kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
+    for s in spec(cls):
+        flag = "--" + s.name.replace("_", "-")
+        # the CLI derives the seed from the physics when none is given (see main)
+        default = "derived from the physical parameters" if s.name == "seed" else s.default
+        kw = {"dest": f"{group}.{s.name}", "default": None, "metavar": s.name.upper(),
+              "help": f"{describe(s.name)} (default {default})".replace("%", "%%")}
+        if isinstance(s.default, bool):
+            kw["type"] = lambda v: v.lower() in ("1", "true", "yes", "on")
             kw["metavar"] = "{true,false}"
-        elif f.name == "drive":
-            kw["choices"], kw["metavar"] = ["sine", "triangle", "static"], None
-        elif f.name == "boundary":
-            kw["choices"], kw["metavar"] = ["box", "periodic"], None
+        elif s.name == "drive":
+            kw["choices"], kw["metavar"] = list(DRIVES), None
+        elif s.name == "boundary":
+            kw["choices"], kw["metavar"] = list(BOUNDARIES), None
         else:
             kw["type"] = str          # validated (and named in errors) by granular.params
         g.add_argument(flag, **kw)
-
-
-HELP = {
-    "N": "number of spheres", "r_p": "sphere radius [m]", "L": "side of the square bottom / cube [m]",
-    "e_p": "particle-particle restitution", "e_w": "side-wall restitution",
-    "drive": "plate motion", "f": "drive frequency [Hz]", "a": "drive amplitude [m]",
-    "g": "gravity [m/s^2]", "boundary": "box (plate, walls, open top) or periodic cube (no gravity)",
-    "t_warmup": "discarded warm-up [s]", "t_sample": "maximum sampling time [s]",
-    "dt_sample": "interval between state samples [s]",
-    "target_rel_err": "stop when theta's relative error is below this (0 = off)",
-    "max_cpu_s": "CPU budget of the event loop [s] (0 = none)",
-    "min_t_sample": "never stop on target before this sampling time [s]",
-    "t_c": "TC collapse-guard time [s]", "v_stick": "minimum separation speed after a plate hit [m/s]",
-    "T0": "initial temperature [m^2/s^2] (0 = automatic)", "cell_width": "cell width [m] (0 = automatic)",
-    "seed": "RNG seed (default: derived from the physical parameters)",
-    "progress_s": "wall seconds between progress lines",
-    "profiles": "measure n(z), T_i(z)", "dz": "profile bin width [m]", "z_min": "profile bottom [m]",
-    "z_max": "profile top [m]", "hist": "velocity histograms in a layer",
-    "hist_z_lo": "histogram layer bottom [m]", "hist_z_hi": "histogram layer top [m]",
-    "hist_v_max": "histogram range [m/s]", "hist_bins": "histogram bins",
-    "budget": "energy fluxes from the events",
-}
 
 
 def join_negative_values(argv):
@@ -151,9 +132,9 @@ def join_negative_values(argv):
 def main(argv=None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    _add_fields(p, Physics, "physics", HELP)
-    _add_fields(p, RunControl, "control", HELP)
-    _add_fields(p, Diagnostics, "diagnostics", HELP)
+    _add_fields(p, Physics, "physics")
+    _add_fields(p, RunControl, "control")
+    _add_fields(p, Diagnostics, "diagnostics")
     p.add_argument("--out", required=True, help="output netCDF file")
     p.add_argument("--log", default=None, help="append progress to this file (default: stderr)")
     args = vars(p.parse_args(argv))

@@ -18,6 +18,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 
 from granular import theory  # noqa: E402
+from granular.params import describe  # noqa: E402
 from granular.theory import ParameterError, TheoryError  # noqa: E402
 
 SOLVE_KEYS = ("T_xy", "T_z", "theta", "gamma", "psi", "Q_in", "Q_pp", "Q_w", "Q_z", "residual", "converged")
@@ -29,22 +30,21 @@ def _parser():
                    help="print the corrections of --model corrected (name and one line each) and exit")
     sub = p.add_subparsers(dest="cmd")
     t = sub.add_parser("theta", help="eq. (11) root, asymptote (11a) and residual")
-    t.add_argument("--e-p", type=float, required=True, dest="e_p", help="particle restitution e_p [1]")
+    t.add_argument("--e-p", type=float, required=True, dest="e_p", help=describe("e_p"))
     t.add_argument("--json", action="store_true", help="print one JSON object")
     for name in ("solve", "grid"):
         s = sub.add_parser(name, help="solve eqs. (4), (5)" if name == "solve" else "cartesian grid -> netCDF")
         nargs = None if name == "solve" else "+"
-        s.add_argument("--N", type=float, required=True, nargs=nargs, help="number of particles [1]")
-        s.add_argument("--r-p", type=float, required=True, nargs=nargs, dest="r_p", help="particle radius [m]")
-        s.add_argument("--L", type=float, required=True, nargs=nargs, help="side of the square bottom [m]")
-        s.add_argument("--e-p", type=float, required=True, nargs=nargs, dest="e_p",
-                       help="particle-particle restitution [1]")
-        s.add_argument("--e-w", type=float, required=True, nargs=nargs, dest="e_w", help="side-wall restitution [1]")
-        s.add_argument("--drive", type=str, required=True, nargs=nargs, help="plate motion: sine | triangle [-]")
-        s.add_argument("--f", type=float, required=True, nargs=nargs, help="drive frequency [Hz]")
-        s.add_argument("--a", type=float, required=True, nargs=nargs, help="drive amplitude [m]")
-        s.add_argument("--g", type=float, default=[theory.G_DEFAULT] if nargs else theory.G_DEFAULT, nargs=nargs,
-                       help="gravitational acceleration [m s-2] (default 9.81)")
+        for k in theory.GRID_PARAMS:   # name, unit and help from granular.params; only g is optional
+            kw = {"type": str if k == "drive" else float, "nargs": nargs, "dest": k, "help": describe(k)}
+            if k == "drive":
+                kw["help"] += ": " + " | ".join(theory.DRIVES)
+            if k == "g":
+                kw.update(default=[theory.G_DEFAULT] if nargs else theory.G_DEFAULT)
+                kw["help"] += f" (default {theory.G_DEFAULT})"
+            else:
+                kw["required"] = True
+            s.add_argument("--" + k.replace("_", "-"), **kw)
         s.add_argument("--psi-model", default="exact", dest="psi_model",
                        help="psi(gamma) of eq. (13): exact | unity [-]")
         if name == "solve":

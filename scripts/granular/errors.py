@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import annotate, provenance
+from .params import UNITS
 
 POINTS_PER_DECADE = 8      # the trace has one point per batch (linear in time): thinned for log axes
 FIRST_BATCH = 32           # = granular.run.MIN_BATCHES: before it the running error is not trusted
@@ -136,8 +137,9 @@ def error_vs_runtime_data(scene_runs: dict, runs: dict, accuracy, per_decade: in
     for v in ("max_rel_error", "max_rel_error_F", "max_rel_error_G", "time_per_eval_s"):
         ds[v] = ("method", np.asarray(acc[v].values, dtype=float))
     units = {"cpu_time": "s", "sim_time": "s", "ref_cpu_time": "s", "run_cpu_time": "s", "time_per_eval_s": "s",
-             "theta_rel_err": "1", "ref_theta_rel_err": "1", "run_theta_rel_err": "1", "target_rel_err": "1",
-             "trace_slope": "1", "max_rel_error": "1", "max_rel_error_F": "1", "max_rel_error_G": "1"}
+             "theta_rel_err": "1", "ref_theta_rel_err": "1", "run_theta_rel_err": "1",
+             "target_rel_err": UNITS["target_rel_err"], "trace_slope": "1", "max_rel_error": "1",
+             "max_rel_error_F": "1", "max_rel_error_G": "1"}
     for k, u in units.items():
         ds[k].attrs["units"] = u
     ds["cpu_time"].attrs["long_name"] = "CPU time of the event loop at the trace point (log-thinned)"

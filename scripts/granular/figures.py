@@ -10,9 +10,11 @@ import math
 
 import numpy as np
 
-from .io import annotate, provenance, write_netcdf
+from .io import VARIABLES, annotate, provenance, write_netcdf
+from .params import GRID_AXES, UNITS
 
-T_UNITS = "m2 s-2"
+T_UNITS = VARIABLES["T_z"][0]
+PHYS_NUMBERS = tuple(k for k in GRID_AXES if k != "drive")   # the numeric physical parameters
 
 
 # --------------------------------------------------------------------------- helpers
@@ -258,7 +260,7 @@ def fig3_data(scene, theory, inset=None, inset_theory=None):
             out[f"{name}_theta_err"] = (coord, s["theta_err"].values[ok])
         e_in = float(inset.attrs.get("base_e_p", 0.9))
         out["inset_theta_eq11"] = float(np.interp(e_in, ep, th["theta_eq11"].values))
-    return finish(out, "fig3", {"f_md": "Hz", "T_z_md": T_UNITS, "vary_rp_r_p": "m"})
+    return finish(out, "fig3", {"f_md": UNITS["f"], "T_z_md": T_UNITS, "vary_rp_r_p": UNITS["r_p"]})
 
 
 def plot_fig3(d):
@@ -399,12 +401,11 @@ def flux_ratios(scene, fluxes_fn, dim):
     import xarray as xr
     st = scene.stack(point=list(scene["theta"].dims))
     rows = []
-    phys_names = ("N", "r_p", "L", "e_p", "e_w", "f", "a", "g")
     for k in range(st.sizes["point"]):
         p = st.isel(point=k)
         if not bool(p["has_run"]):
             continue
-        phys = {n: float(p[n]) for n in phys_names if n in p.variables}
+        phys = {n: float(p[n]) for n in PHYS_NUMBERS if n in p.variables}
         phys["N"] = int(phys["N"])
         phys["drive"] = str(scene.attrs.get("drive", "sine"))
         Txy, Tz = float(p["T_xy_mean"]), float(p["T_z_mean"])
@@ -633,7 +634,7 @@ def plot_fig6(d):
 
 # --------------------------------------------------------------------------- validity map (beyond the paper)
 VALIDITY_MODELS = ("paper", "kinetic", "corrected")
-VALIDITY_DIMS = ("N", "r_p", "L", "e_p", "e_w", "f", "a", "g")
+VALIDITY_DIMS = PHYS_NUMBERS
 
 
 def validity_data(scenes, theories, names, models=VALIDITY_MODELS):
@@ -683,7 +684,7 @@ def validity_data(scenes, theories, names, models=VALIDITY_MODELS):
     out["pp_per_plate"] = ("point", [r["pp_per_plate"] for r in rows])
     out["pp_per_plate"].attrs["long_name"] = "pair collisions of a particle per plate collision (2 n_pp / n_plate)"
     units = {"T_xy_md": T_UNITS, "T_z_md": T_UNITS, "T_xy_md_err": T_UNITS, "T_z_md_err": T_UNITS,
-             "r_p": "m", "L": "m", "f": "Hz", "a": "m", "g": "m s-2"}
+             **{k: UNITS[k] for k in VALIDITY_DIMS}}
     return finish(out, "validity", units)
 
 

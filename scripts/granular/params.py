@@ -3,7 +3,9 @@
 Every check lives here, so the engine, the CLI, the theory and the workflow all reject bad input
 the same way: a :class:`ParameterError` that names the offending parameter.
 
-Units are SI with m = k = 1 (T in m^2/s^2).
+Units are SI with m = k = 1 (T in m^2/s^2). Each field carries its unit and help (:func:`par`):
+the CLI help, the netCDF units, the grid axes and the config schema's descriptions derive from them
+(:data:`SPECS`, :data:`UNITS`, :data:`GRID_AXES`, :func:`describe`).
 """
 from __future__ import annotations
 
@@ -15,6 +17,13 @@ from dataclasses import dataclass, field
 
 DRIVES = ("sine", "triangle", "static")
 BOUNDARIES = ("box", "periodic")
+
+
+def par(default, unit, help):
+    """A dataclass field with its unit (UDUNITS text as written to netCDF; None for a label or a
+    flag, which has none) and its one-line help: the only place either is written."""
+    return field(default=default, metadata={"unit": unit, "help": help})
+
 
 
 class ParameterError(ValueError):
@@ -46,16 +55,16 @@ def _number(name, value, *, integer=False):
 class Physics:
     """The physical system (paper's notation). Frozen: a run is a function of these values."""
 
-    N: int = 50                 # number of spheres
-    r_p: float = 1.18e-3        # sphere radius [m]
-    L: float = 2.265e-2         # side of the square bottom (or of the periodic cube) [m]
-    e_p: float = 0.9            # particle-particle normal restitution
-    e_w: float = 1.0            # particle-side-wall normal restitution
-    drive: str = "sine"         # plate motion: sine | triangle | static
-    f: float = 72.648           # drive frequency [Hz]
-    a: float = 1.0e-3           # drive amplitude [m]
-    g: float = 9.81             # gravity [m/s^2]
-    boundary: str = "box"       # box (plate + side walls, open top) | periodic (cube, no gravity)
+    N: int = par(50, "1", "number of particles")
+    r_p: float = par(1.18e-3, "m", "particle radius")
+    L: float = par(2.265e-2, "m", "side length of the square container bottom")
+    e_p: float = par(0.9, "1", "particle-particle normal restitution coefficient")
+    e_w: float = par(1.0, "1", "particle-side-wall normal restitution coefficient")
+    drive: str = par("sine", None, "plate motion")
+    f: float = par(72.648, "Hz", "drive frequency")
+    a: float = par(1.0e-3, "m", "drive amplitude")
+    g: float = par(9.81, "m s-2", "gravitational acceleration")
+    boundary: str = par("box", None, "box: plate, side walls, open top; periodic: cube of side L, no gravity")
 
     def __post_init__(self):
         for k in ("r_p", "L", "e_p", "e_w", "f", "a", "g"):
@@ -132,16 +141,16 @@ def lattice_sites(N: int, L: float, r_p: float, periodic: bool) -> int:
 class Diagnostics:
     """What a run measures. A diagnostic that is off costs nothing in the event loop."""
 
-    profiles: bool = True       # n(z), T_i(z), T_i_down(z)
-    dz: float = 0.5e-3          # profile bin width [m]
-    z_min: float = 0.0          # profile range [m] (particle centres)
-    z_max: float = 3.0e-2
-    hist: bool = False          # velocity histograms in a layer
-    hist_z_lo: float = 0.0      # layer [m]
-    hist_z_hi: float = 5.0e-3
-    hist_v_max: float = 1.0     # histogram range [-v_max, v_max] [m/s]
-    hist_bins: int = 100
-    budget: bool = True         # energy fluxes Q_in, Q_pp, Q_w, Q_z from the events
+    profiles: bool = par(True, None, "measure n(z), T_i(z), T_i_down(z)")
+    dz: float = par(0.5e-3, "m", "profile bin width")
+    z_min: float = par(0.0, "m", "profile bottom (particle centres)")
+    z_max: float = par(3.0e-2, "m", "profile top (particle centres)")
+    hist: bool = par(False, None, "velocity histograms in a layer")
+    hist_z_lo: float = par(0.0, "m", "histogram layer bottom")
+    hist_z_hi: float = par(5.0e-3, "m", "histogram layer top")
+    hist_v_max: float = par(1.0, "m s-1", "histogram velocity range: -hist_v_max .. hist_v_max")
+    hist_bins: int = par(100, "1", "histogram bins")
+    budget: bool = par(True, None, "energy fluxes Q_in, Q_pp, Q_w, Q_z from the events")
 
     def __post_init__(self):
         for k in ("dz", "z_min", "z_max", "hist_z_lo", "hist_z_hi", "hist_v_max"):
@@ -172,22 +181,23 @@ class Diagnostics:
 class RunControl:
     """How long a run lasts and how it samples. Times are simulated seconds unless named cpu."""
 
-    t_warmup: float = 20.0        # discarded before sampling [s]
-    t_sample: float = 200.0       # maximum sampling time [s] (the simulated-time budget)
-    dt_sample: float = 1.0e-3     # interval between state samples [s]; with tau_fraction > 0 the finest
-    tau_fraction: float = 0.0     # > 0: sample every tau_fraction x the correlation time measured in the
-                                  # warm-up (within dt_sample .. t_sample / 4096); 0 = every dt_sample
-    target_rel_err: float = 0.0   # stop once theta's relative error is below this (0 = off)
-    max_cpu_s: float = 0.0        # CPU budget of the event loop [s] (0 = none)
-    min_t_sample: float = 0.0     # never stop on target before this much sampling [s]
-    t_c: float = 1.0e-7           # TC collapse guard: a collision within t_c of a particle's
-                                  # previous collision is elastic [s] (0 = off)
-    v_stick: float = 1.0e-6       # sticking guard: minimum separation speed after a plate
-                                  # collision [m/s] (0 = off)
-    T0: float = 0.0               # initial temperature [m^2/s^2] (0 = automatic)
-    cell_width: float = 0.0       # cell-list cell width [m] (0 = automatic; >= 2 r_p is enforced)
-    seed: int = 0
-    progress_s: float = 30.0      # wall-clock seconds between progress lines (0 = silent)
+    t_warmup: float = par(20.0, "s", "discarded before sampling")
+    t_sample: float = par(200.0, "s", "maximum sampling time (the simulated-time budget)")
+    dt_sample: float = par(1.0e-3, "s", "interval between state samples; with tau_fraction > 0 the finest")
+    tau_fraction: float = par(0.0, "1", "> 0: sample every tau_fraction x theta's correlation time measured in "
+                              "the warm-up (and, with profiles or histograms, x a particle's time between "
+                              "collisions), within dt_sample .. t_sample / 4096; 0: every dt_sample")
+    target_rel_err: float = par(0.0, "1", "stop once theta's relative error is below this (0 = off)")
+    max_cpu_s: float = par(0.0, "s", "CPU budget of the event loop (0 = none)")
+    min_t_sample: float = par(0.0, "s", "never stop on target before this much sampling")
+    t_c: float = par(1.0e-7, "s", "TC collapse guard: a collision within t_c of a particle's previous "
+                     "collision is elastic (0 = off)")
+    v_stick: float = par(1.0e-6, "m s-1", "sticking guard: minimum separation speed after a plate collision "
+                         "(0 = off)")
+    T0: float = par(0.0, "m2 s-2", "initial temperature (0 = automatic)")
+    cell_width: float = par(0.0, "m", "cell-list cell width (0 = automatic; >= 2 r_p is enforced)")
+    seed: int = par(0, "1", "random seed")
+    progress_s: float = par(30.0, "s", "wall-clock seconds between progress lines (0 = silent)")
 
     def __post_init__(self):
         for k in ("t_warmup", "t_sample", "dt_sample", "tau_fraction", "target_rel_err", "max_cpu_s",
@@ -227,3 +237,41 @@ def build(physics: dict | None = None, control: dict | None = None, diagnostics:
                 raise ParameterError(k, f"unknown parameter for {cls.__name__}; known: {sorted(names)}")
         out.append(cls(**d))
     return tuple(out)
+
+
+# --------------------------------------------------------------------------- the parameters' one home
+# Everything below is derived from the fields above; other modules read these, never restate them.
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: its name, default, unit (None: no unit) and help."""
+
+    name: str
+    default: object
+    unit: str | None
+    help: str
+    section: str
+
+
+SECTIONS = {"physics": Physics, "control": RunControl, "diagnostics": Diagnostics}
+
+
+def spec(cls) -> tuple:
+    """The :class:`Spec` of every field of ``cls`` (Physics, RunControl or Diagnostics), in order."""
+    section = next(k for k, c in SECTIONS.items() if c is cls)
+    return tuple(Spec(f.name, f.default, f.metadata["unit"], f.metadata["help"], section)
+                 for f in dataclasses.fields(cls))
+
+
+SPECS = {s.name: s for cls in SECTIONS.values() for s in spec(cls)}
+PHYSICS_NAMES = tuple(s.name for s in spec(Physics))
+CONTROL_NAMES = tuple(s.name for s in spec(RunControl))
+DIAGNOSTICS_NAMES = tuple(s.name for s in spec(Diagnostics))
+UNITS = {k: s.unit for k, s in SPECS.items() if s.unit is not None}
+# the grid / theory axes: every physical parameter but the boundary (the model is of the box only)
+GRID_AXES = tuple(k for k in PHYSICS_NAMES if k != "boundary")
+
+
+def describe(name: str) -> str:
+    """``help [unit]`` of a parameter, the text of its CLI help and schema description."""
+    s = SPECS[name]
+    return s.help + (f" [{s.unit}]" if s.unit is not None else "")

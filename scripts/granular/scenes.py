@@ -12,16 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from .io import VARIABLES, annotate, provenance
+from .params import UNITS
 
-# units of the parameters and counts that arrive as run-file attributes
-ATTR_UNITS = {
-    "N": "1", "r_p": "m", "L": "m", "e_p": "1", "e_w": "1", "f": "Hz", "a": "m", "g": "m s-2",
-    "t_warmup": "s", "t_sample": "s", "dt_sample": "s", "target_rel_err": "1", "max_cpu_s": "s",
-    "min_t_sample": "s", "t_c": "s", "v_stick": "m s-1", "T0": "m2 s-2", "seed": "1", "progress_s": "s",
-    "dz": "m", "z_min": "m", "z_max": "m", "hist_z_lo": "m", "hist_z_hi": "m", "hist_v_max": "m s-1",
-    "hist_bins": "1", "profiles": "1", "hist": "1", "budget": "1",
-    "sim_time_s": "s", "wall_time_s": "s", "cpu_time_s": "s",
-}
+# units of the parameters (granular.params; flags and labels have none) and the times that arrive
+# as run-file attributes
+ATTR_UNITS = {**UNITS, "sim_time_s": "s", "wall_time_s": "s", "cpu_time_s": "s"}
 STRING_ATTRS = ("stop_reason", "drive", "boundary", "code_version", "git_commit")
 PROVENANCE_ATTRS = ("git_commit", "code_version", "created", "Conventions")
 

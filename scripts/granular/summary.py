@@ -8,11 +8,12 @@ import math
 import numpy as np
 
 from . import checks as CK
+from .params import GRID_AXES, UNITS
 
-PHYS = ("N", "r_p", "L", "e_p", "e_w", "drive", "f", "a", "g")
-COLUMNS_UNITS = {
-    "scene": "", "run_file": "", "N": "1", "r_p": "m", "L": "m", "e_p": "1", "e_w": "1", "drive": "",
-    "f": "Hz", "a": "m", "g": "m s-2", "theta": "1", "theta_err": "1", "T_xy": "m2 s-2", "T_xy_err": "m2 s-2",
+PHYS = GRID_AXES
+COLUMNS_UNITS = {   # the parameters' units from granular.params ("": none, e.g. drive)
+    "scene": "", "run_file": "", **{k: UNITS.get(k, "") for k in PHYS},
+    "theta": "1", "theta_err": "1", "T_xy": "m2 s-2", "T_xy_err": "m2 s-2",
     "T_z": "m2 s-2", "T_z_err": "m2 s-2", "theory_theta": "1", "theory_T_xy": "m2 s-2", "theory_T_z": "m2 s-2",
     "dev_theta_sigma": "1", "dev_T_xy_sigma": "1", "dev_T_z_sigma": "1", "rel_dev_theta": "1",
     "rel_dev_T_xy": "1", "rel_dev_T_z": "1",

@@ -80,9 +80,10 @@ from scipy import integrate, optimize, special
 
 from .params import ParameterError  # the project's common input-error type (names the parameter)
 from .params import _number        # number conversion with the same named errors as the engine
+from .params import DRIVES as BOX_DRIVES, GRID_AXES, SPECS  # the parameters' names, units, defaults
 
-G_DEFAULT = 9.81
-DRIVES = ("sine", "triangle")
+G_DEFAULT = SPECS["g"].default
+DRIVES = tuple(d for d in BOX_DRIVES if d != "static")  # the model needs a moving plate
 PSI_MODELS = ("exact", "unity")
 KINETIC_QIN_FACTOR = math.sqrt(2.0)  # Q_in(kinetic flux n0 sqrt(T/2pi)) / Q_in(eq. 13)
 QIN_MODELS = ("paper", "kinetic")   # eq. (13) as printed | times KINETIC_QIN_FACTOR (not the default)
@@ -1000,17 +1001,10 @@ def match_frequency(e_p, N=50, r_p=1.18e-3, L=2.265e-2, e_w=1.0, drive="sine", a
 
 
 # =============================================================================== grid output
-GRID_PARAMS = ("N", "r_p", "L", "e_p", "e_w", "drive", "f", "a", "g")
-_ATTRS = {
-    "N": ("1", "number of particles"),
-    "r_p": ("m", "particle radius"),
-    "L": ("m", "side length of the square container bottom"),
-    "e_p": ("1", "particle-particle normal restitution coefficient"),
-    "e_w": ("1", "particle-side-wall normal restitution coefficient"),
-    "drive": ("1", "plate motion (sine | triangle)"),
-    "f": ("Hz", "drive frequency"),
-    "a": ("m", "drive amplitude"),
-    "g": ("m s-2", "gravitational acceleration"),
+GRID_PARAMS = GRID_AXES
+_ATTRS = {   # (units, long_name); a parameter's from granular.params; every variable has units, a label "1"
+    **{k: (SPECS[k].unit or "1", SPECS[k].help + (f" ({' | '.join(DRIVES)})" if k == "drive" else ""))
+       for k in GRID_PARAMS},
     "T_xy": ("m2 s-2", "horizontal temperature T_xy (model, m = k = 1)"),
     "T_z": ("m2 s-2", "vertical temperature T_z (model, m = k = 1)"),
     "theta": ("1", "temperature ratio T_xy / T_z (model, eqs. 4, 5)"),
@@ -1043,8 +1037,7 @@ def theory_grid(psi_model="exact", models=("paper",), corrections=None, **lists)
     paper+c1, paper+c1+c2, ... in CORRECTIONS order) are added; ``corrections`` as in solve."""
     import itertools
     import xarray as xr
-    defaults = {"N": 50, "r_p": 1.18e-3, "L": 2.265e-2, "e_p": 0.9, "e_w": 1.0, "drive": "sine",
-                "f": 72.648, "a": 1e-3, "g": G_DEFAULT}
+    defaults = {k: SPECS[k].default for k in GRID_PARAMS}
     unknown = set(lists) - set(GRID_PARAMS)
     if unknown:
         raise ParameterError(sorted(unknown)[0], f"unknown grid parameter; choose from {GRID_PARAMS}")

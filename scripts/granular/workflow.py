@@ -22,12 +22,10 @@ from dataclasses import dataclass, field
 import json
 from pathlib import Path
 
-from .params import Diagnostics, ParameterError, Physics, RunControl, build, derive_seed
+from .params import (CONTROL_NAMES, DIAGNOSTICS_NAMES, GRID_AXES, PHYSICS_NAMES, Diagnostics, ParameterError,
+                     Physics, RunControl, build, derive_seed)
 
-PHYSICS_FIELDS = tuple(f.name for f in dataclasses.fields(Physics))
-CONTROL_FIELDS = tuple(f.name for f in dataclasses.fields(RunControl))
-DIAGNOSTICS_FIELDS = tuple(f.name for f in dataclasses.fields(Diagnostics))
-GRID_AXES = ("N", "r_p", "L", "e_p", "e_w", "drive", "f", "a", "g")
+PHYSICS_FIELDS, CONTROL_FIELDS, DIAGNOSTICS_FIELDS = PHYSICS_NAMES, CONTROL_NAMES, DIAGNOSTICS_NAMES
 SIG_DIGITS = 6
 
 class ConfigError(ValueError):

@@ -3,22 +3,18 @@ and the checks that tests/cluster/test_slurm.sh applies to a live SLURM run (.ci
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
 import yaml
 
+from conftest import ROOT, copy_repo, planned_jobs, snakemake
+from granular import workflow as wf
 from snakemake_log import parse_jobs
-from conftest import minimal_repo as copy_repo
-from test_workflow import ROOT, planned_jobs, snakemake
 
 sys.path.insert(0, str(ROOT / "tests" / "cluster"))
-import check_slurm_run as C  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "scripts"))
-from granular import workflow as wf  # noqa: E402
+import check_slurm_run as C  # noqa: E402  (tests/cluster/check_slurm_run.py, the live-SLURM checks)
 
 PROFILE = yaml.safe_load((ROOT / "profiles/slurm/config.yaml").read_text())
 COST = json.loads((ROOT / "paper_figures/COST.json").read_text())

@@ -6,13 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+import numpy as np
+import pytest
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from granular import corrections as C  # noqa: E402
-from granular import theory as T  # noqa: E402
+from granular import corrections as C
+from granular import theory as T
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 FIG4 = dict(r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, drive="triangle", a=1e-3, f=30.0)

@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, minimal_repo
+from conftest import ROOT
 from granular import checks as CK
 from granular import theory as T
 from granular.stability import (common, dense_cases, driven_cases, exact_cases, input_cases, probes, record,
@@ -417,11 +417,6 @@ def test_bad_input_checks_can_fail():
 def test_cli_case_states_its_checks():
     r = run("cli_restitution")
     assert r.passed and r.expected.startswith("simulate.py --e-p 1.5: exit code - 2")
-
-
-@pytest.fixture(scope="module")
-def repo_copy(tmp_path_factory):
-    return minimal_repo(tmp_path_factory.mktemp("stab") / "repo")
 
 
 @slow

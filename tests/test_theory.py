@@ -6,12 +6,10 @@ import sys
 import warnings
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+import numpy as np
+import pytest
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from granular import theory as T  # noqa: E402
+from granular import theory as T
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 THETAS_EXT = [1e-6, 1e-4, 1e-2, 0.3, 0.7, 0.95, 0.999, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 1.001, 1.2, 1.5]

@@ -16,16 +16,10 @@ import yaml
 
 from granular import workflow as wf
 from granular.params import Diagnostics, Physics, RunControl, derive_seed
-from conftest import BAD_CONFIGS, minimal_repo
-from snakemake_log import parse_jobs
+from conftest import BAD_CONFIGS, ROOT, TEST_ARGS, copy_repo, load, planned_jobs, snakemake
 
-ROOT = Path(__file__).resolve().parents[1]
 TEST_CONFIG = ROOT / "tests" / "config_test.yaml"
 SCHEMA = ROOT / "scripts" / "schemas" / "config.schema.yaml"
-
-
-def load(path):
-    return yaml.safe_load(Path(path).read_text())
 
 
 # =========================================================================== planning (unit)
@@ -203,24 +197,6 @@ def test_envs_consistent():
 
 
 # =========================================================================== snakemake (subprocess)
-def snakemake(cwd, *args, timeout=600):
-    cmd = [sys.executable, "-m", "snakemake", *args]
-    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-
-
-copy_repo = minimal_repo      # a copy of the workflow without results/ or .snakemake/
-
-
-TEST_ARGS = ("--configfile", "tests/config_test.yaml", "--replace-workflow-config")
-
-
-def planned_jobs(cwd, *args):
-    """(rule, output) of every job a dry run would execute."""
-    r = snakemake(cwd, "-n", *args)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return sorted((j["rule"], j["outputs"][0] if j["outputs"] else "") for j in parse_jobs(r.stdout + r.stderr))
-
-
 @pytest.mark.parametrize("args", [(), TEST_ARGS], ids=["config.yaml", "config_test.yaml"])
 def test_dry_run(args, tmp_path):
     d = copy_repo(tmp_path / "repo")

@@ -22,7 +22,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from granular.io import write_netcdf  # noqa: E402
 from granular.params import (BOUNDARIES, DRIVES, Diagnostics, ParameterError, Physics, RunControl,  # noqa: E402
-                             build, derive_seed, describe, spec)
+                             build, derive_seed, describe, help_text, spec)
 
 
 def process_age_s() -> float:
@@ -96,9 +96,10 @@ def _add_fields(p: argparse.ArgumentParser, cls, group: str):
     for s in spec(cls):
         flag = "--" + s.name.replace("_", "-")
         # the CLI derives the seed from the physics when none is given (see main)
-        default = "derived from the physical parameters" if s.name == "seed" else s.default
+        text = (f"{describe(s.name)} (default derived from the physical parameters)" if s.name == "seed"
+                else help_text(s.name))
         kw = {"dest": f"{group}.{s.name}", "default": None, "metavar": s.name.upper(),
-              "help": f"{describe(s.name)} (default {default})".replace("%", "%%")}
+              "help": text.replace("%", "%%")}
         if isinstance(s.default, bool):
             kw["type"] = lambda v: v.lower() in ("1", "true", "yes", "on")
             kw["metavar"] = "{true,false}"

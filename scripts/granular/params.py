@@ -272,6 +272,11 @@ GRID_AXES = tuple(k for k in PHYSICS_NAMES if k != "boundary")
 
 
 def describe(name: str) -> str:
-    """``help [unit]`` of a parameter, the text of its CLI help and schema description."""
+    """``help [unit]`` of a parameter."""
     s = SPECS[name]
     return s.help + (f" [{s.unit}]" if s.unit is not None else "")
+
+
+def help_text(name: str) -> str:
+    """``help [unit] (default ...)``: the CLI help of simulate.py and the config schema's description."""
+    return f"{describe(name)} (default {SPECS[name].default})"

@@ -182,55 +182,52 @@ $defs:
     type: object
     additionalProperties: false
     properties:
-      N: {type: integer, minimum: 1}
-      r_p: {type: number, exclusiveMinimum: 0}
-      L: {type: number, exclusiveMinimum: 0}
-      e_p: {type: number, minimum: 0, maximum: 1}
-      e_w: {type: number, minimum: 0, maximum: 1}
-      drive: {enum: [sine, triangle, static]}
-      f: {type: number, minimum: 0}
-      a: {type: number, minimum: 0}
-      g: {type: number, minimum: 0}
-      boundary: {enum: [box, periodic]}
+      N: {type: integer, minimum: 1, description: "number of particles [1] (default 50)"}
+      r_p: {type: number, exclusiveMinimum: 0, description: "particle radius [m] (default 0.00118)"}
+      L: {type: number, exclusiveMinimum: 0, description: "side length of the square container bottom [m] (default 0.02265)"}
+      e_p: {type: number, minimum: 0, maximum: 1, description: "particle-particle normal restitution coefficient [1] (default 0.9)"}
+      e_w: {type: number, minimum: 0, maximum: 1, description: "particle-side-wall normal restitution coefficient [1] (default 1.0)"}
+      drive: {enum: [sine, triangle, static], description: "plate motion (default sine)"}
+      f: {type: number, minimum: 0, description: "drive frequency [Hz] (default 72.648)"}
+      a: {type: number, minimum: 0, description: "drive amplitude [m] (default 0.001)"}
+      g: {type: number, minimum: 0, description: "gravitational acceleration [m s-2] (default 9.81)"}
+      boundary: {enum: [box, periodic], description: "box: plate, side walls, open top; periodic: cube of side L, no gravity (default box)"}
   control:
     description: "RunControl fields (the seed is derived from the physics, never set here)"
     type: object
     additionalProperties: false
     properties:
-      t_warmup: {type: number, minimum: 0}
-      t_sample: {type: number, exclusiveMinimum: 0}
-      dt_sample: {type: number, exclusiveMinimum: 0}
+      t_warmup: {type: number, minimum: 0, description: "discarded before sampling [s] (default 20.0)"}
+      t_sample: {type: number, exclusiveMinimum: 0, description: "maximum sampling time (the simulated-time budget) [s] (default 200.0)"}
+      dt_sample: {type: number, exclusiveMinimum: 0, description: "interval between state samples; with tau_fraction > 0 the finest [s] (default 0.001)"}
       tau_fraction:
-        description: >
-          > 0: sample every tau_fraction x theta's correlation time measured in the warm-up (and, with
-          profiles or histograms, x a particle's time between collisions), within dt_sample ..
-          t_sample / 4096; 0: every dt_sample
+        description: "> 0: sample every tau_fraction x theta's correlation time measured in the warm-up (and, with profiles or histograms, x a particle's time between collisions), within dt_sample .. t_sample / 4096; 0: every dt_sample [1] (default 0.0)"
         type: number
         minimum: 0
         maximum: 1
         default: 0.0
-      target_rel_err: {type: number, minimum: 0}
-      max_cpu_s: {type: number, minimum: 0}
-      min_t_sample: {type: number, minimum: 0}
-      t_c: {type: number, minimum: 0}
-      v_stick: {type: number, minimum: 0}
-      T0: {type: number, minimum: 0}
-      cell_width: {type: number, minimum: 0}
-      progress_s: {type: number, minimum: 0}
+      target_rel_err: {type: number, minimum: 0, description: "stop once theta's relative error is below this (0 = off) [1] (default 0.0)"}
+      max_cpu_s: {type: number, minimum: 0, description: "CPU budget of the event loop (0 = none) [s] (default 0.0)"}
+      min_t_sample: {type: number, minimum: 0, description: "never stop on target before this much sampling [s] (default 0.0)"}
+      t_c: {type: number, minimum: 0, description: "TC collapse guard: a collision within t_c of a particle's previous collision is elastic (0 = off) [s] (default 1e-07)"}
+      v_stick: {type: number, minimum: 0, description: "sticking guard: minimum separation speed after a plate collision (0 = off) [m s-1] (default 1e-06)"}
+      T0: {type: number, minimum: 0, description: "initial temperature (0 = automatic) [m2 s-2] (default 0.0)"}
+      cell_width: {type: number, minimum: 0, description: "cell-list cell width (0 = automatic; >= 2 r_p is enforced) [m] (default 0.0)"}
+      progress_s: {type: number, minimum: 0, description: "wall-clock seconds between progress lines (0 = silent) [s] (default 30.0)"}
   diagnostics:
     type: object
     additionalProperties: false
     properties:
-      profiles: {type: boolean}
-      dz: {type: number, exclusiveMinimum: 0}
-      z_min: {type: number}
-      z_max: {type: number}
-      hist: {type: boolean}
-      hist_z_lo: {type: number}
-      hist_z_hi: {type: number}
-      hist_v_max: {type: number, exclusiveMinimum: 0}
-      hist_bins: {type: integer, minimum: 1}
-      budget: {type: boolean}
+      profiles: {type: boolean, description: "measure n(z), T_i(z), T_i_down(z) (default True)"}
+      dz: {type: number, exclusiveMinimum: 0, description: "profile bin width [m] (default 0.0005)"}
+      z_min: {type: number, description: "profile bottom (particle centres) [m] (default 0.0)"}
+      z_max: {type: number, description: "profile top (particle centres) [m] (default 0.03)"}
+      hist: {type: boolean, description: "velocity histograms in a layer (default False)"}
+      hist_z_lo: {type: number, description: "histogram layer bottom [m] (default 0.0)"}
+      hist_z_hi: {type: number, description: "histogram layer top [m] (default 0.005)"}
+      hist_v_max: {type: number, exclusiveMinimum: 0, description: "histogram velocity range: -hist_v_max .. hist_v_max [m s-1] (default 1.0)"}
+      hist_bins: {type: integer, minimum: 1, description: "histogram bins [1] (default 100)"}
+      budget: {type: boolean, description: "energy fluxes Q_in, Q_pp, Q_w, Q_z from the events (default True)"}
   axis:
     description: "grid axis: explicit values, or {linspace|logspace: [lo, hi, n]}"
     oneOf:

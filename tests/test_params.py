@@ -30,6 +30,7 @@ def _option_help(text: str) -> dict:
     return {b.split()[0]: " ".join(b.split()) for b in blocks if b.startswith("  --")}
 
 
+@pytest.mark.unit
 def test_every_field_has_unit_and_help():
     for cls in P.SECTIONS.values():
         for f in dataclasses.fields(cls):
@@ -42,6 +43,7 @@ def test_every_field_has_unit_and_help():
     assert P.UNITS["g"] == "m s-2" and P.UNITS["T0"] == "m2 s-2" and "drive" not in P.UNITS
 
 
+@pytest.mark.slow
 def test_simulate_help_shows_each_help_unit_and_default_once():
     text = _run(SCRIPTS / "simulate.py", "--help")
     options = _option_help(text)
@@ -56,6 +58,7 @@ def test_simulate_help_shows_each_help_unit_and_default_once():
     assert text.count(P.SPECS["tau_fraction"].help.split(",")[0]) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cmd", ["solve", "grid"])
 def test_theory_cli_help_comes_from_params(cmd):
     text = _run(SCRIPTS / "theory.py", cmd, "--help")
@@ -66,6 +69,7 @@ def test_theory_cli_help_comes_from_params(cmd):
     assert "sine | triangle" in text and "static" not in text
 
 
+@pytest.mark.unit
 def test_theory_uses_the_params_drives_axes_and_defaults():
     from granular import theory
     assert theory.DRIVES == ("sine", "triangle")          # the box's drives, static rejected
@@ -73,8 +77,8 @@ def test_theory_uses_the_params_drives_axes_and_defaults():
     assert theory.GRID_PARAMS == P.GRID_AXES and theory.G_DEFAULT == P.Physics().g
     with pytest.raises(P.ParameterError, match="drive"):
         theory.validate(N=10, r_p=1e-3, L=2e-2, e_p=0.9, e_w=1.0, drive="static", a=0.0, f=1.0)
-    ds = theory.theory_grid(e_p=[0.9])                     # every other parameter at Physics' default
-    ref = theory.solve(**{k: getattr(P.Physics(), k) for k in P.GRID_AXES})
+    ds = theory.theory_grid(e_p=[0.9], psi_model="unity")  # every other parameter at Physics' default
+    ref = theory.solve(**{k: getattr(P.Physics(), k) for k in P.GRID_AXES}, psi_model="unity")
     assert float(ds["theta"].squeeze()) == ref.theta
     for k in P.GRID_AXES:
         if k in ds.variables:
@@ -82,6 +86,7 @@ def test_theory_uses_the_params_drives_axes_and_defaults():
             assert ds[k].attrs["long_name"].startswith(P.SPECS[k].help)
 
 
+@pytest.mark.unit
 def test_netcdf_units_of_parameters_come_from_params():
     """A scene file's parameter variables (run-file attributes) carry the params' units."""
     import xarray as xr
@@ -101,6 +106,7 @@ def test_netcdf_units_of_parameters_come_from_params():
     assert workflow.CONTROL_FIELDS == P.CONTROL_NAMES and workflow.DIAGNOSTICS_FIELDS == P.DIAGNOSTICS_NAMES
 
 
+@pytest.mark.unit
 def test_schema_describes_each_parameter_as_params_does():
     """The config schema's physics/control/diagnostics descriptions (and any default) are params'.
     After changing a field in params.py, write ``description: "<params.help_text(name)>"``."""
@@ -128,6 +134,7 @@ def _code_strings():
         yield p.relative_to(ROOT), "\n".join(t.string for t in toks if t.type in kinds)
 
 
+@pytest.mark.unit
 def test_no_module_restates_a_parameter_help():
     """A parameter's help text is written in params.py only (searched in every string literal)."""
     helps = {s.name: s.help for s in P.SPECS.values() if len(s.help) > 12}   # short ones are common words
@@ -135,6 +142,7 @@ def test_no_module_restates_a_parameter_help():
     assert not hits, hits
 
 
+@pytest.mark.unit
 def test_no_module_restates_a_parameter_unit_table():
     """No dict literal outside params.py maps parameter names to their units, e.g. {"r_p": "m", ...}."""
     dimensional = {k: u for k, u in P.UNITS.items() if u != "1"}

@@ -316,14 +316,38 @@ def test_simulate_checks_its_output_before_any_work(tmp_path):
     assert new.exists() and sorted(x.name for x in new.parent.iterdir()) == ["run.nc"]
 
 
+@pytest.mark.slow
 def test_simulate_help_shows_each_default_once():
     p = subprocess.run([sys.executable, str(ROOT / "scripts/simulate.py"), "--help"], capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 0
     assert "(default: None)" not in p.stdout and "PHYSICS." not in p.stdout
-    assert re.search(r"--e-p E_P\s+particle-particle restitution \(default 0\.9\)", p.stdout)
+    assert re.search(r"--e-p E_P\s+particle-particle normal restitution coefficient \[1\]\s+\(default 0\.9\)", p.stdout)
+    assert p.stdout.count("(default 0.9)") == 1
 
 
+def test_the_schema_injects_no_default_into_a_scene():
+    """Snakemake's validate() writes schema defaults into every scene's physics/control/diagnostics
+    block, where they would override the config's `defaults:` section (a tau_fraction default of 0
+    once switched adaptive sampling off for fig1a and, by the run merge, for its shared runs)."""
+    schema = load(SCHEMA)
+
+    def defaults_in(node, path=""):
+        if isinstance(node, dict):
+            if "default" in node and path.count("/properties/") >= 1 and "/$defs/" in path:
+                yield path
+            for k, v in node.items():
+                yield from defaults_in(v, f"{path}/{k}")
+    bad = [p for p in defaults_in(schema) if any(f"/$defs/{b}/" in p for b in ("physics", "control", "diagnostics"))]
+    assert bad == []
+    import snakemake.utils
+    cfg = load(ROOT / "config.yaml")
+    snakemake.utils.validate(cfg, str(SCHEMA))
+    plan = wf.plan(cfg)
+    assert {r.control["tau_fraction"] for k, r in plan.runs.items()} == {cfg["defaults"]["control"]["tau_fraction"]}
+
+
+@pytest.mark.unit
 def test_outputs_get_the_umask_mode(tmp_path):
     """Atomic writes go through a private temporary file; the result must not stay 0600."""
     import os

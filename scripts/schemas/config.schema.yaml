@@ -205,7 +205,6 @@ $defs:
         type: number
         minimum: 0
         maximum: 1
-        default: 0.0
       target_rel_err: {type: number, minimum: 0, description: "stop once theta's relative error is below this (0 = off) [1] (default 0.0)"}
       max_cpu_s: {type: number, minimum: 0, description: "CPU budget of the event loop (0 = none) [s] (default 0.0)"}
       min_t_sample: {type: number, minimum: 0, description: "never stop on target before this much sampling [s] (default 0.0)"}

@@ -7,6 +7,8 @@ import pytest
 
 from granular import checks as CK
 
+pytestmark = pytest.mark.unit
+
 
 def test_status_of_each_op_and_nan():
     cs = [CK.check("a", 0.005, 0.01, err=0.001), CK.check("b", -0.02, 0.01, err=0.001),

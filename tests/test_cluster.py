@@ -16,6 +16,8 @@ from snakemake_log import parse_jobs
 sys.path.insert(0, str(ROOT / "tests" / "cluster"))
 import check_slurm_run as C  # noqa: E402  (tests/cluster/check_slurm_run.py, the live-SLURM checks)
 
+pytestmark = pytest.mark.slurm
+
 PROFILE = yaml.safe_load((ROOT / "profiles/slurm/config.yaml").read_text())
 COST = json.loads((ROOT / "paper_figures/COST.json").read_text())
 BUDGETED = {"simulate", "stability_case"}     # runtime from the job's own CPU/wall budget
@@ -23,6 +25,7 @@ TARGETS = {"all", "stability", "validation"}   # local rules that only collect t
 
 
 # ----------------------------------------------------------------------------- the profile
+@pytest.mark.unit
 def test_slurm_profile_avoids_the_known_hangs():
     assert PROFILE["executor"] == "slurm"
     assert PROFILE["slurm-status-command"] == "squeue"        # sacct hangs without slurmdbd
@@ -34,6 +37,7 @@ def test_slurm_profile_avoids_the_known_hangs():
     assert int(groups["simulate"]) > 1
 
 
+@pytest.mark.unit
 def test_slurm_plugin_is_pinned_in_both_environment_files():
     req = (ROOT / "envs/requirements.txt").read_text()
     env = (ROOT / "envs/environment.yaml").read_text()
@@ -72,6 +76,7 @@ def _cost_label(bench):
 MARGIN = 1.5
 
 
+@pytest.mark.slow
 def test_resources_cover_the_measured_peaks(slurm_dry_run):
     """The rules' resources keep a cluster from killing a job: mem_mb and runtime are set to about
     2 x the measured peak RSS and the longest measured job (COST.json), and this test asks for a
@@ -104,11 +109,13 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
     assert {"simulate", "aggregate", "theory", "fig3", "stability_case", "validation_scene"} <= seen
 
 
+@pytest.mark.unit
 def test_simulate_runtime_covers_its_cpu_budget():
     for cpu in (5.0, 120.0, 3600.0):
         assert wf.runtime_minutes({"max_cpu_s": cpu}) * 60 >= cpu + 300   # + compile, start-up, writing
 
 
+@pytest.mark.slow
 def test_simulations_are_submitted_in_groups(slurm_dry_run):
     group = {}
     for rule, _, _, g, _ in slurm_dry_run:
@@ -118,6 +125,7 @@ def test_simulations_are_submitted_in_groups(slurm_dry_run):
     assert group["aggregate"] == group["theory"] == group["summary"] == {None}
 
 
+@pytest.mark.slow
 def test_a_configfile_replaces_config_yaml_in_every_process(tmp_path):
     """Cluster jobs get `--configfiles` but not `--replace-workflow-config` (Snakemake 9.27): the
     Snakefile must not merge config.yaml under a given config file, with or without the flag."""
@@ -139,6 +147,7 @@ def _ds(theta=0.5, **attrs):
     return ds
 
 
+@pytest.mark.unit
 def test_compare_datasets_is_value_for_value_but_ignores_timing():
     a = _ds()
     b = _ds(created="later", cpu_time_s=2.0, slurm_job_id="5")
@@ -156,6 +165,7 @@ def test_compare_datasets_is_value_for_value_but_ignores_timing():
     assert any("costly" in p for p in C.compare_datasets(_ds(costly=1), _ds(costly=2)))   # only the prefix
 
 
+@pytest.mark.unit
 def test_compare_trees_needs_the_slurm_job_ids(tmp_path):
     for side, jid in (("local", None), ("slurm", "12")):
         (tmp_path / side / "runs").mkdir(parents=True)
@@ -193,11 +203,13 @@ JOBCOMP = ("JobId=34 UserId=root(0) Name=b8a5 JobState=COMPLETED Partition=test\
            "JobId=40 UserId=root(0) Name=b8a5 JobState=COMPLETED Partition=test\n")
 
 
+@pytest.mark.unit
 def test_through_slurm_accepts_a_clean_run():
     assert [j["rule"] for j in C.parse_jobs(MAIN_LOG)] == ["simulate", "theory", "all"]
     assert C.check_through_slurm(MAIN_LOG, SLURM_LOGS, JOBCOMP) == []
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("break_it, expect", [
     (lambda m, s, j: (m, {"34": s["34"]}, j), "not made in any SLURM job"),
     (lambda m, s, j: (m, s, j.replace("JobId=40 UserId=root(0) Name=b8a5 JobState=COMPLETED",

@@ -22,6 +22,7 @@ KINETIC_FIG4 = {5: (0.10950421364856243, 3.1520985008529543), 50: (0.19478842982
 
 
 # ----------------------------------------------------------------------------- the paper model is unchanged
+@pytest.mark.unit
 @pytest.mark.parametrize("N", sorted(PAPER_FIG4))
 def test_paper_model_bit_identical(N):
     r = T.solve(N, **FIG4)
@@ -30,6 +31,7 @@ def test_paper_model_bit_identical(N):
     assert (r2.T_xy, r2.T_z) == PAPER_FIG4[N]
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("N", sorted(KINETIC_FIG4))
 def test_kinetic_model_is_qin_kinetic(N):
     for r in (T.solve(N, **FIG4, model="kinetic"), T.solve(N, **FIG4, qin_model="kinetic"),
@@ -37,11 +39,13 @@ def test_kinetic_model_is_qin_kinetic(N):
         assert (r.T_xy, r.T_z) == KINETIC_FIG4[N]
 
 
+@pytest.mark.unit
 def test_fig4_printed_values():
     r = T.solve(50, **FIG4)
     assert round(r.T_xy, 5) == 0.16513 and round(r.T_z, 5) == 0.32112
 
 
+@pytest.mark.unit
 def test_fluxes_paper_default_unchanged():
     a = T.fluxes(0.18, 0.42, 50, **FIG4)
     b = T.fluxes(0.18, 0.42, 50, **FIG4, model="paper", corrections=None)
@@ -50,6 +54,7 @@ def test_fluxes_paper_default_unchanged():
     assert all(float(a[k]) == c[k] for k in a)
 
 
+@pytest.mark.unit
 def test_names_and_errors():
     assert list(T.CORRECTIONS) == list(C.CORRECTIONS)
     assert all(isinstance(v, str) and v for v in T.CORRECTIONS.values())
@@ -67,6 +72,7 @@ def test_names_and_errors():
     assert C.check_corrections(["enskog", "kinetic_flux"]) == ("kinetic_flux", "enskog")
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("N", [20, 50, 200])
 def test_corrected_solution_balances_corrected_fluxes(N):
     r = T.solve(N, **FIG4, model="corrected")
@@ -85,6 +91,7 @@ SOLVE = ["solve", "--N", "50", "--r-p", "1.18e-3", "--L", "4.8e-2", "--e-p", "0.
          "--drive", "triangle", "--f", "30", "--a", "1e-3", "--json"]
 
 
+@pytest.mark.slow
 def test_cli_models():
     out = json.loads(_cli(*SOLVE).stdout)
     assert (out["T_xy"], out["T_z"]) == PAPER_FIG4[50]
@@ -101,6 +108,7 @@ def test_cli_models():
     assert bad.returncode == 2 and "corrections" in bad.stderr
 
 
+@pytest.mark.slow
 def test_cli_list_and_help():
     out = _cli("--list-corrections")
     lines = out.stdout.strip().splitlines()
@@ -113,6 +121,7 @@ def test_cli_list_and_help():
         assert unit in h
 
 
+@pytest.mark.unit
 def test_grid_variants():
     ds = T.theory_grid(models=["paper", "corrected"], N=[20, 50], **{k: [v] for k, v in FIG4.items()})
     assert list(ds.variant.values) == C.variant_names()
@@ -175,6 +184,7 @@ def _plate_mc(drive, T_z, u_af, n, seed):
     return {"gain": (gain.mean(), se(gain)), "mom": (mom.mean(), se(mom)), "hits": (hits.mean(), se(hits))}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("drive,gamma", [("triangle", 1.2), ("triangle", 3.0), ("sine", 1.5)])
 def test_plate_moments_and_kinetic_flux_against_monte_carlo(drive, gamma):
     """M/T_z, hits per arrival (plate_momentum) and the energy input with the kinetic flux
@@ -196,6 +206,7 @@ def test_plate_moments_and_kinetic_flux_against_monte_carlo(drive, gamma):
     assert abs(e * flux / T_z / q_pap - math.sqrt(2)) < 4 * de / e * math.sqrt(2) + 3e-3   # kinetic = sqrt(2) x eq. 13
 
 
+@pytest.mark.slow
 def test_plate_momentum_limits():
     # large gamma: M/T_z = 1 + <V_b^2>/T_z = 1 + 2/gamma^2 (both drives: <V_b^2> = u^2), ~one hit per arrival
     for drive in ("triangle", "sine"):
@@ -211,6 +222,7 @@ def test_plate_momentum_limits():
 
 
 # ----------------------------------------------------------------------------- accessible area, contact cut
+@pytest.mark.unit
 @pytest.mark.parametrize("T_z", [0.1, 0.4])
 def test_pair_geometry_against_monte_carlo(T_z):
     """Accessible volume and cut contact spheres: Monte Carlo of centre pairs at contact.
@@ -282,6 +294,7 @@ def _wall_toy(e_w, lam, n, t_end, seed):
         ratio * d.std(ddof=1) / math.sqrt(n)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("e_w,lam", [(0.7, 1.0), (0.95, 0.6), (0.7, 5.0)])
 def test_wall_momentum_sum_rule_in_toy(e_w, lam):
     """wall_momentum rests on the exact sum rule: the walls take up the box's kinetic stress,
@@ -298,6 +311,7 @@ def test_wall_momentum_sum_rule_in_toy(e_w, lam):
 
 
 # ----------------------------------------------------------------------------- Enskog
+@pytest.mark.slow
 def test_enskog_stress_coefficients_against_monte_carlo():
     """Collisional stress of an anisotropic Maxwellian: <Theta(g.k) (g.k)^2 k_i k_j> over Gaussian
     relative velocities (covariance 2 T) and k uniform, relative to the isotropic value at T = T_z:
@@ -318,6 +332,7 @@ def test_enskog_stress_coefficients_against_monte_carlo():
     assert abs(xx / iso - (4 * th + 1) / 5) < 4 * exx / iso
 
 
+@pytest.mark.unit
 def test_enskog_profile_against_ode():
     """Pair and wall integrals of the Enskog hydrostatic profile against scipy's ODE solver in z."""
     from scipy.integrate import solve_ivp
@@ -355,6 +370,7 @@ def test_enskog_profile_against_ode():
     assert a[0] == pytest.approx(b[0], rel=2e-3) and a[1] == pytest.approx(b[1], rel=2e-3)
 
 
+@pytest.mark.unit
 def test_ingredients_identities():
     """With plate_momentum the plate carries the weight: nu_plate <dp> = N g; the products of rate
     and mean per collision give the fluxes; without it the barometric n(0) over-counts the momentum."""

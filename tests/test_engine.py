@@ -13,6 +13,7 @@ rng = np.random.default_rng(12345)
 
 
 # ---------------------------------------------------------------- collision rules
+@pytest.mark.unit
 @pytest.mark.parametrize("e", [0.0, 0.3, 0.9, 1.0])
 def test_pair_rule_momentum_and_energy(e):
     for _ in range(200):
@@ -39,6 +40,7 @@ def test_pair_rule_momentum_and_energy(e):
         assert np.allclose(t0, t1, atol=1e-13)
 
 
+@pytest.mark.unit
 def test_pair_rule_periodic_image():
     pos = np.array([[0.02, 0.5, 0.5], [0.98, 0.5, 0.5]])   # touching through the x face (r=0.02)
     vel = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
@@ -46,6 +48,7 @@ def test_pair_rule_periodic_image():
     assert vel[0, 0] == pytest.approx(1.0) and vel[1, 0] == pytest.approx(-1.0)
 
 
+@pytest.mark.unit
 def test_wall_and_plate_rules():
     assert E.collide_wall(-2.0, 0.5) == 1.0
     assert E.collide_wall(3.0, 0.0) == 0.0
@@ -101,6 +104,7 @@ def _brute_first_contact(z, vz, t0, P, I, t_hi, n=400001):
     return hi
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("drive,f", [("sine", 72.648), ("sine", 30.0), ("sine", 2000.0),
                                      ("triangle", 30.0), ("triangle", 500.0), ("static", 1.0)])
 def test_plate_time_against_brute_force(drive, f):
@@ -133,6 +137,7 @@ def _grazing_state(P, I, t_touch, gap, s):
     return z, vz, t_touch - s
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("f", [72.648, 500.0, 5000.0])
 def test_sine_plate_never_misses_grazing_contacts(f):
     P, I = _P("sine", f=f)
@@ -168,6 +173,7 @@ def test_sine_plate_never_misses_grazing_contacts(f):
     assert n_checked > 20
 
 
+@pytest.mark.unit
 def test_sine_plate_no_redetection_after_bounce():
     P, I = _P("sine", f=2000.0)
     for _ in range(200):
@@ -184,6 +190,7 @@ def test_sine_plate_no_redetection_after_bounce():
         assert _h(tt, z, v_out, t, P, I).min() > -1e-12
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("t_abs", [10.0, 1e3, 1e5])
 def test_sine_plate_root_at_large_times_converges(t_abs):
     """Far from t = 0 a time step can drop below the resolution of t: the search must stop
@@ -215,6 +222,7 @@ def _contact_tol(tp, z, vz, t0, P):
                             + np.spacing(abs(z) + abs(vz) * s + g * s * s))
 
 
+@pytest.mark.slow
 def test_triangle_plate_turning_points():
     P, I = _P("triangle", f=30.0)
     per = 1 / 30.0
@@ -230,6 +238,7 @@ def test_triangle_plate_turning_points():
                 assert tp == pytest.approx(ref, abs=2e-9)
 
 
+@pytest.mark.unit
 def test_contact_time_exact_cases():
     """The pair test predict runs for every neighbour (engine.contact_time), on closed forms."""
     ct = E.contact_time
@@ -254,6 +263,7 @@ def test_contact_time_exact_cases():
     assert (1.0 - math.sqrt(1.0 - (1.0 - sig2))) != pytest.approx(float(ref), rel=1e-12, abs=0)    # the test can tell
 
 
+@pytest.mark.slow
 def test_pair_time_against_time_stepping():
     P = np.zeros(E.NP)
     P[E.P_R], P[E.P_G] = 0.5e-3, 9.81
@@ -297,6 +307,7 @@ def _state_check(st, ph):
     assert (p[:, 2] - ph.r_p - zb).min() > -1e-12
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("drive,e_w", [("sine", 1.0), ("triangle", 0.9)])
 def test_invariants_driven(drive, e_w):
     ph = Physics(N=60, drive=drive, e_p=0.8, e_w=e_w, f=50.0)
@@ -308,6 +319,7 @@ def test_invariants_driven(drive, e_w):
     assert st.C[E.C_PP] > 1000 and st.C[E.C_PLATE_FIX] == 0
 
 
+@pytest.mark.slow
 def test_elastic_static_energy_conservation_and_isotropy():
     # dilute: scale height T/g ~ 3 cm, solid fraction ~ 0.005 at the bottom
     ph = Physics(N=60, r_p=1e-3, L=3e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
@@ -344,6 +356,7 @@ def test_elastic_static_energy_conservation_and_isotropy():
         assert m4 / m2 ** 2 == pytest.approx(3.0, abs=0.15)       # Gaussian kurtosis
 
 
+@pytest.mark.unit
 def test_elastic_energy_drift_series():
     ph = Physics(N=50, r_p=1e-3, L=1.5e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
     st = R.make_state(ph, RunControl(dt_sample=1e-2, seed=11, T0=0.05), Diagnostics(profiles=False))
@@ -353,6 +366,7 @@ def test_elastic_energy_drift_series():
     assert np.abs(etot / etot[0] - 1).max() < 1e-10
 
 
+@pytest.mark.slow
 def test_budget_closes_in_driven_steady_state():
     ph = Physics(N=50, e_p=0.9, e_w=0.9)
     ctrl = RunControl(t_warmup=10, t_sample=60, dt_sample=2e-3, seed=5)
@@ -364,6 +378,7 @@ def test_budget_closes_in_driven_steady_state():
     assert float(ds.Q_in) > 0 and float(ds.Q_w) > 0 and float(ds.Q_pp) > 0
 
 
+@pytest.mark.unit
 def test_determinism_same_seed_same_output():
     ph = Physics(N=30)
     ctrl = RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=99)
@@ -377,6 +392,7 @@ def test_determinism_same_seed_same_output():
     assert float(c.theta) != float(a.theta)
 
 
+@pytest.mark.unit
 def test_cell_layout_does_not_change_trajectories():
     """Cells are bookkeeping only: over a short time, trajectories agree to round-off."""
     ph = Physics(N=80, e_p=0.9)
@@ -392,6 +408,7 @@ def test_cell_layout_does_not_change_trajectories():
         np.testing.assert_allclose(p, out[0][0], atol=1e-9)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("bad,name", [
     (dict(e_p=1.2), "e_p"), (dict(e_w=-0.1), "e_w"), (dict(r_p=0.02), "r_p"), (dict(a=-1e-3), "a"),
     (dict(f=0.0), "f"), (dict(N=0), "N"), (dict(drive="square"), "drive"), (dict(N="many"), "N"),
@@ -403,12 +420,14 @@ def test_bad_input_names_the_parameter(bad, name):
     assert exc.value.name == name and name in str(exc.value)
 
 
+@pytest.mark.unit
 def test_unknown_key_rejected():
     with pytest.raises(ParameterError) as exc:
         build({"e_pp": 0.9}, {}, {})
     assert exc.value.name == "e_pp"
 
 
+@pytest.mark.unit
 def test_periodic_elastic_gas_conserves_energy_and_momentum():
     N, r, phi = 500, 0.5, 0.2
     L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
@@ -428,6 +447,7 @@ def test_periodic_elastic_gas_conserves_energy_and_momentum():
     assert dist.min() > 2 * r * (1 - 1e-9)
 
 
+@pytest.mark.slow
 def test_jit_cache_two_processes_at_once(tmp_path):
     """Two fresh processes compiling into one empty cache at the same time both succeed and
     agree bit for bit; a third then loads the warm cache."""
@@ -450,6 +470,7 @@ def test_jit_cache_two_processes_at_once(tmp_path):
     assert any((tmp_path / "cache").rglob("*.nbi"))
 
 
+@pytest.mark.unit
 def test_cli_takes_negative_numbers_as_values(capsys):
     """'--a -1e-3' reaches the validation (which names a), as '--a=-1e-3' does; argparse alone
     would read -1e-3 as an unknown option."""
@@ -466,6 +487,7 @@ def test_cli_takes_negative_numbers_as_values(capsys):
         assert err.startswith("error: invalid parameter 'a'"), err
 
 
+@pytest.mark.unit
 def test_tournament_tree_matches_argmin():
     """The 8-ary tree's root is always the earliest slot, ties going to the lowest slot (as the
     binary tree it replaced: the event order, and so every trajectory, is unchanged). Integer
@@ -485,6 +507,7 @@ def test_tournament_tree_matches_argmin():
             assert tree[1] == int(np.argmin(ev_t)) and tree_t[1] == ev_t.min()
 
 
+@pytest.mark.unit
 def test_argmin8_is_first_minimum():
     for _ in range(2000):
         a = rng.integers(0, 4, 16).astype(float)
@@ -493,6 +516,7 @@ def test_argmin8_is_first_minimum():
         assert c == int(np.argmin(a[g:g + 8])) and m == a[g:g + 8].min()
 
 
+@pytest.mark.unit
 def test_kernels_compiled_without_reference_counting():
     """Numba's reference counting (atomic incref/decref of array arguments) once took 57 % of the
     event loop's CPU time (engine.kernel): every jitted engine function is compiled without it,
@@ -521,6 +545,7 @@ def _check_cells(st):
     assert st.pos.ctypes.data % 64 == 0 and st.pos.base is st.vel.base is st.ncoll.base
 
 
+@pytest.mark.unit
 def test_cell_lists_and_occupancy_stay_consistent():
     for ph, ctrl in (
             (Physics(N=2000, r_p=0.5, L=30.0, e_p=0.95, drive="static", a=0.0, g=0.0, boundary="periodic"),
@@ -533,6 +558,7 @@ def test_cell_lists_and_occupancy_stay_consistent():
         _check_cells(st)
 
 
+@pytest.mark.unit
 def test_undamped_driven_gas_is_reported_as_no_steady_state():
     """e_p = e_w = 1 on a vibrating plate: energy grows without bound. The run must say so."""
     ph = Physics(N=20, e_p=1.0, e_w=1.0, f=72.648)
@@ -542,6 +568,7 @@ def test_undamped_driven_gas_is_reported_as_no_steady_state():
     assert not ds.attrs["steady_state"]
 
 
+@pytest.mark.unit
 def test_dissipative_steady_state_is_not_flagged_as_runaway():
     ph = Physics(N=50, e_p=0.9, e_w=1.0)
     ds = R.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),

@@ -7,6 +7,8 @@ import xarray as xr
 
 from granular import errors as ER
 
+pytestmark = pytest.mark.unit
+
 
 def test_thin_log_is_log_spaced_and_keeps_the_ends():
     t = np.arange(1, 257) * 0.5                  # a run's trace: one point per batch, linear in time

@@ -12,6 +12,8 @@ import xarray as xr  # noqa: E402
 
 from granular import figures as F  # noqa: E402
 
+pytestmark = pytest.mark.unit
+
 FLUXES = ("Q_in", "Q_pp", "Q_w", "Q_z")
 PHYS = dict(r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, f=30.0, a=1e-3, g=9.81)
 

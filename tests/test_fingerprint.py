@@ -56,11 +56,13 @@ def edit(path, old, new):
     path.write_text(text.replace(old, new))
 
 
+@pytest.mark.unit
 def test_closure_follows_lazy_imports(pkg):
     assert fp.closure(["granular.a"]) == ["granular", "granular.a", "granular.b"]
     assert fp.closure(["granular.c"]) == ["granular", "granular.c"]
 
 
+@pytest.mark.unit
 def test_comments_docstrings_and_formatting_do_not_count(pkg):
     s = pkg / "s.py"
     before = fp.fingerprint(s)
@@ -71,6 +73,7 @@ def test_comments_docstrings_and_formatting_do_not_count(pkg):
     assert fp.fingerprint(s) == before
 
 
+@pytest.mark.unit
 def test_an_edited_function_changes_only_its_dependants(pkg):
     s = pkg / "s.py"
     before_s, before_c = fp.fingerprint(s), fp.fingerprint("c")
@@ -81,6 +84,7 @@ def test_an_edited_function_changes_only_its_dependants(pkg):
     assert fp.fingerprint("c") != before_c
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("line", ["from granular import enigne\n", "from granular.enigne import run\n",
                                   "import granular.enigne\n"])
 def test_a_misspelt_module_fails_loudly(pkg, line):
@@ -89,6 +93,7 @@ def test_a_misspelt_module_fails_loudly(pkg, line):
         fp.fingerprint(pkg / "bad.py")
 
 
+@pytest.mark.unit
 def test_a_misspelt_relative_import_inside_the_package_fails(pkg):
     edit(pkg / "granular/a.py", "from .b import fb", "from .bb import fb")
     with pytest.raises(fp.FingerprintError, match="bb"):
@@ -97,6 +102,7 @@ def test_a_misspelt_relative_import_inside_the_package_fails(pkg):
         fp.fingerprint("nosuchmodule")
 
 
+@pytest.mark.unit
 def test_function_fingerprint_covers_what_the_function_uses(pkg):
     f1, f2 = fp.function_fingerprint("m", "f1"), fp.function_fingerprint("m", "f2")
     assert fp.function_modules("m", "f1") == ["granular", "granular.b"]
@@ -121,6 +127,7 @@ def _modules(script):
     return {m.split(".")[-1] for m in fp.closure(fp._script_modules(SCRIPTS / script))}
 
 
+@pytest.mark.slow
 def test_the_real_rules_import_what_they_should():
     """The simulations do not depend on the theory, the plots of Figs. 1-4 neither; Fig. 5 and the
     summary do. (A change here changes which jobs an edit reruns: check it is meant.)"""

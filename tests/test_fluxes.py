@@ -10,6 +10,8 @@ from granular import io
 from granular import run as R
 from granular.params import Diagnostics, Physics, RunControl
 
+pytestmark = pytest.mark.unit
+
 EPS = np.finfo(float).eps
 FLUX_NAMES = ("nu_plate", "dE_plate", "dp_plate", "nu_wall", "dE_wall", "nu_pp")
 

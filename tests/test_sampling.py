@@ -9,6 +9,7 @@ from granular import run as R
 from granular.params import Diagnostics, ParameterError, Physics, RunControl
 
 
+@pytest.mark.unit
 def test_next_evaluation_is_log_spaced_and_sooner_near_the_target():
     seq, nb = [], 1
     while nb <= 256:
@@ -38,6 +39,7 @@ def _samples(tx, tz):
     return S
 
 
+@pytest.mark.unit
 def test_sampling_stride_from_the_correlation_time():
     """AR(1) with rho = exp(-dt/tau): the measured tau is the series' own, and the stride is
     tau_fraction x tau / dt, capped by the collision time with profiles and by t_sample / 4096."""
@@ -62,6 +64,7 @@ def test_sampling_stride_from_the_correlation_time():
         RunControl(tau_fraction=1.5)
 
 
+@pytest.mark.unit
 def test_set_sample_interval_moves_the_next_sample():
     ph = Physics(N=10)
     st = R.make_state(ph, RunControl(dt_sample=1e-3, t_sample=1.0), Diagnostics(profiles=False))
@@ -73,6 +76,7 @@ def test_set_sample_interval_moves_the_next_sample():
     assert st.P[E.P_DT] == 4e-3
 
 
+@pytest.mark.slow
 def test_a_run_records_where_its_time_went_and_its_interval():
     ph = Physics(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3)   # Fig. 1a
     ds = R.simulate(ph, RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,

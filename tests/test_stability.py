@@ -384,7 +384,7 @@ def test_theta_of_e_p_vs_mpmath():
     assert r.metrics["worst_theta_rel"] < 1e-14 and r.metrics["worst_delta_rel"] < 1e-10 and r.passed
 
 
-@unit
+@slow
 def test_general_solver_range():
     r = run("theory_solver")
     assert r.metrics["worst_vs_mp"] < 1e-11 and r.metrics["worst_residual"] < 1e-12 and r.passed

@@ -61,6 +61,7 @@ def ar1_series():
     return {(phi, n): ar1(phi, n, N_REAL, rng) for phi, n in CASES}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("phi, n", CASES)
 def test_blocking_recovers_ar1_variance_of_the_mean(ar1_series, phi, n):
     X = ar1_series[phi, n]
@@ -72,6 +73,7 @@ def test_blocking_recovers_ar1_variance_of_the_mean(ar1_series, phi, n):
     assert recovers(ratio, se), (ratio, se)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("phi, n", [(0.5, 2 ** 14), (0.9, 2 ** 14), (0.99, 2 ** 14)])
 def test_the_recovery_check_flags_wrong_estimators(ar1_series, phi, n):
     X = ar1_series[phi, n]
@@ -84,6 +86,7 @@ def test_the_recovery_check_flags_wrong_estimators(ar1_series, phi, n):
         assert not recovers(*plain)
 
 
+@pytest.mark.unit
 def test_blocking_white_noise_and_edge_cases():
     rng = np.random.default_rng(1)
     x = rng.standard_normal(1000)
@@ -100,6 +103,7 @@ def test_blocking_white_noise_and_edge_cases():
     assert n[0] == 1500 and used[1] == 1500 and used[2] == 1500 and used[3] == 1496
 
 
+@pytest.mark.unit
 def test_ratio_error_matches_the_scatter_over_realisations():
     """Independent reference: the spread of mean(a)/mean(b) over 400 independent correlated
     realisations, not the delta-method formula itself."""
@@ -116,6 +120,7 @@ def test_ratio_error_matches_the_scatter_over_realisations():
     assert r.mean() == pytest.approx(0.5, abs=4 * r.std(ddof=1) / math.sqrt(r.size))
 
 
+@pytest.mark.unit
 def test_ratio_error_check_flags_an_error_bar_that_ignores_correlation():
     rng = np.random.default_rng(2)
     A = 2.0 + 0.1 * ar1(0.8, 4096, 400, rng)
@@ -177,6 +182,7 @@ def md_runs():
     return runs, series
 
 
+@pytest.mark.slow
 def test_md_scatter_over_seeds_matches_the_error_bars(md_runs):
     runs, _ = md_runs
     assert all(r.attrs["stop_reason"] == "t_sample" and r.attrs["theta_err_plateau"] for r in runs)
@@ -204,6 +210,7 @@ def md_runs_adaptive():
             for seed in SEEDS]
 
 
+@pytest.mark.slow
 def test_md_error_bars_hold_with_adaptive_sampling(md_runs_adaptive):
     """Blocking stays right when the runs sample every tau_fraction x their measured correlation time."""
     runs = md_runs_adaptive
@@ -222,6 +229,7 @@ def _chi2_of(runs, q):
     return chi2_consistency([float(r[q]) for r in runs], [float(r[q + "_err"]) for r in runs])
 
 
+@pytest.mark.slow
 def test_md_q_in_error_bars_are_not_too_small(md_runs):
     """Q_in's error bars are conservative (one-sided test only). Measured: scatter / rms error bar
     ~0.6 (chi2 ~5 / 15 dof): the plate's energy input is spiky on short times and anti-correlated on
@@ -232,6 +240,7 @@ def test_md_q_in_error_bars_are_not_too_small(md_runs):
     assert res[2] > P_MIN
 
 
+@pytest.mark.slow
 def test_md_naive_error_bars_fail_the_same_check(md_runs):
     runs, series = md_runs
     v, e_naive, e_block = [], [], []
@@ -250,6 +259,7 @@ def test_md_naive_error_bars_fail_the_same_check(md_runs):
     assert not consistent(*res)
 
 
+@pytest.mark.slow
 def test_md_error_trace_falls_like_one_over_sqrt_time(md_runs):
     """The per-batch trace is usable on log axes: over its last decade the relative error of theta
     falls like t^(-1/2) (slope fitted per run, averaged over the seeds)."""
@@ -272,6 +282,7 @@ def _run(**ctrl):
     return R.simulate(MD_PHYS, RunControl(**c), Diagnostics(profiles=False, budget=False))
 
 
+@pytest.mark.unit
 def test_loose_target_stops_early_with_target():
     target = 0.05
     ds = _run(target_rel_err=target, max_cpu_s=0.0)
@@ -284,6 +295,7 @@ def test_loose_target_stops_early_with_target():
     assert np.all(tr[R.MIN_BATCHES - 1:-1] >= target)                     # ... at the first chance
 
 
+@pytest.mark.unit
 def test_tiny_cpu_budget_stops_with_max_cpu_s():
     # max_cpu_s bounds warm-up and sampling together: a budget spent in the warm-up leaves one
     # sample, no error estimate, and a run flagged as not warmed up and not steady
@@ -300,6 +312,7 @@ def test_tiny_cpu_budget_stops_with_max_cpu_s():
     assert ds.attrs["sim_time_s"] < 1e4
 
 
+@pytest.mark.unit
 def test_without_target_or_budget_runs_to_t_sample():
     ds = _run(t_sample=20.0, target_rel_err=0.0, max_cpu_s=0.0)
     assert ds.attrs["stop_reason"] == "t_sample"

@@ -9,6 +9,8 @@ import xarray as xr
 from granular import checks as CK
 from granular import summary as SU
 
+pytestmark = pytest.mark.unit
+
 EPS = [0.5, 0.7, 0.9]
 T11 = {0.5: 0.40, 0.7: 0.55, 0.9: 0.80}
 

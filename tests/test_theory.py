@@ -16,6 +16,7 @@ THETAS_EXT = [1e-6, 1e-4, 1e-2, 0.3, 0.7, 0.95, 0.999, 1.0 - 1e-9, 1.0, 1.0 + 1e
 
 
 # ----------------------------------------------------------------------------- F and G
+@pytest.mark.slow
 @pytest.mark.parametrize("e_p", [0.0, 0.9])
 def test_closed_forms_vs_adaptive_double_integral(e_p):
     """Closed forms against scipy nested adaptive quadrature of the paper's double integrals."""
@@ -26,6 +27,7 @@ def test_closed_forms_vs_adaptive_double_integral(e_p):
         assert abs(float(T.F(th, e_p)) / fq - 1) < 1e-12, th
 
 
+@pytest.mark.unit
 def test_closed_forms_vs_mpmath():
     ths = np.concatenate([np.geomspace(1e-6, 1.5, 41), 1 + np.array([-0.25, -1e-3, -1e-7, 1e-7, 1e-3, 0.25]),
                           np.nextafter(0.75, [0, 1]), np.nextafter(1.25, [0, 2])])
@@ -41,6 +43,7 @@ def test_closed_forms_vs_mpmath():
         assert abs(a[0] / b[0] - 1) < 1e-25 and abs(a[1] / b[1] - 1) < 1e-25
 
 
+@pytest.mark.unit
 def test_vectorised():
     """Arrays give what scalars give. (F and G against their defining double integrals:
     test_closed_forms_vs_adaptive_double_integral and test_closed_forms_vs_mpmath; comparing F
@@ -51,6 +54,7 @@ def test_vectorised():
     assert T.G(th).tolist() == [float(T.G(float(x))) for x in th]
 
 
+@pytest.mark.unit
 def test_exact_anchors():
     assert T.G(1.0) == pytest.approx(4.0, rel=1e-15, abs=0)
     for e in (0.0, 0.3, 0.9, 1.0):
@@ -59,6 +63,7 @@ def test_exact_anchors():
     assert float(T.G(0.0)) == pytest.approx(1.0, rel=1e-15)
 
 
+@pytest.mark.unit
 def test_series_closed_switch_continuity():
     for a0 in (0.25, -0.25):
         th = 1 - a0
@@ -67,6 +72,7 @@ def test_series_closed_switch_continuity():
             assert abs(float(f(lo)) / float(f(hi)) - 1) < 1e-14
 
 
+@pytest.mark.unit
 def test_quadrature_variants_converge():
     th, e = 0.3, 0.9
     ref = T.FG_mp(th, e)
@@ -78,6 +84,7 @@ def test_quadrature_variants_converge():
 
 
 # ----------------------------------------------------------------------------- eq. (11)
+@pytest.mark.unit
 def test_eq11_slope_five_halves():
     slopes = []
     for eps0 in (1e-3, 1e-5, 1e-7, 1e-9, 1e-11, 1e-13):
@@ -91,6 +98,7 @@ def test_eq11_slope_five_halves():
     assert T.theta_elastic(1.0)[0] == 1.0
 
 
+@pytest.mark.unit
 def test_eq11_unique_root_sign_changes():
     ths = np.linspace(0.0, 1.0, 4001)[:-1]
     eps_grid = np.linspace(0.0, 1.0, 201)[:-1]
@@ -103,6 +111,7 @@ def test_eq11_unique_root_sign_changes():
         assert ths[k] <= r <= ths[k + 1]
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("e_p", [0.0, 1e-12, 0.5, 0.9, 1 - 1e-12, 1.0])
 def test_eq11_extremes(e_p):
     th, res = T.theta_elastic(e_p)
@@ -116,6 +125,7 @@ def test_eq11_extremes(e_p):
 
 
 # ----------------------------------------------------------------------------- Monte Carlo
+@pytest.mark.unit
 @pytest.mark.parametrize("theta,e_p", [(0.2, 0.3), (0.6, 0.9)])
 def test_mc_prefactors_small(theta, e_p):
     r = T.mc_collision_fluxes(theta, e_p, 1_500_000, seed=7, chunk=150_000)
@@ -126,6 +136,7 @@ def test_mc_prefactors_small(theta, e_p):
 
 
 # ----------------------------------------------------------------------------- psi
+@pytest.mark.unit
 def test_psi_triangle_vs_mpmath_and_limits():
     g = np.geomspace(1e-3, 1e8, 60)
     ref = np.array([float(T.psi_triangle_mp(x)) for x in g])
@@ -135,6 +146,7 @@ def test_psi_triangle_vs_mpmath_and_limits():
     assert (T.psi_triangle(1e4) - 1) * 1e8 == pytest.approx(1 / 3, rel=1e-6)
 
 
+@pytest.mark.unit
 def test_psi_triangle_series_switch_and_vs_mpmath():
     gs = T.GAMMA_SERIES_TRI
     assert abs(T._psi_tri_closed(gs) - T._psi_tri_series(gs)) < 1e-14
@@ -146,6 +158,7 @@ def test_psi_triangle_series_switch_and_vs_mpmath():
         assert abs(T.psi_triangle_minus_one(g) / float(ref - 1) - 1) < 1e-13
 
 
+@pytest.mark.unit
 def test_psi_model_reproduces_f3_triangle():
     """The ballistic plate model (generic code) gives [f3]: eta pointwise, then psi."""
     ys = np.array([1e-3, 0.3, 0.999, 1.001, 1.5, 1.999, 2.0, 2.01, 2.5, 2.9995, 3.0, 3.5])
@@ -162,6 +175,7 @@ def test_psi_model_reproduces_f3_triangle():
     assert np.max(np.abs(T.psi_ballistic(g, "triangle") / ref - 1)) < 1e-12
 
 
+@pytest.mark.unit
 def test_psi_sine_same_model():
     g = np.geomspace(1e-3, 1e8, 200)
     ps, pt = T.psi_sine(g), T.psi_triangle(g)
@@ -191,6 +205,7 @@ CASES = [
 ]
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("case", CASES)
 def test_solver_residuals(case):
     r = T.solve(**case)
@@ -204,6 +219,7 @@ def test_solver_residuals(case):
         assert r.theta == T.theta_elastic(case["e_p"])[0]
 
 
+@pytest.mark.unit
 def test_solver_unity_psi_and_trends():
     base = dict(r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, drive="triangle", a=1e-3, f=30)
     r = T.solve(N=50, **base, psi_model="unity")
@@ -213,6 +229,7 @@ def test_solver_unity_psi_and_trends():
     assert all(b > a for a, b in zip(th, th[1:]))
 
 
+@pytest.mark.unit
 def test_solver_errors():
     with pytest.raises(T.TheoryError):
         T.solve(50, 1e-3, 2e-2, 1.0, 1.0, "sine", 1e-3, 50)      # no dissipation
@@ -227,6 +244,7 @@ def test_solver_errors():
         assert name in str(ex.value)
 
 
+@pytest.mark.unit
 def test_match_frequency():
     # (match_frequency(0.9) == 72.648 is its own reference point, not a test; the T_z equality is)
     f = T.match_frequency(0.7)
@@ -246,6 +264,7 @@ def _plate_velocity(drive, a, f, n=200_000):
     return np.diff(z) * n * f                     # at mid-intervals: exact for the triangle
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("drive", ["sine", "triangle"])
 def test_plate_speed_is_the_rms_plate_velocity(drive):
     """u of eq. (13) against the mean square of the drive's velocity, <V_b^2> = u^2."""
@@ -256,6 +275,7 @@ def test_plate_speed_is_the_rms_plate_velocity(drive):
         assert 2 * math.pi * a * f != pytest.approx(math.sqrt(np.mean(v ** 2)), rel=0.1)
 
 
+@pytest.mark.unit
 def test_Q_w_is_the_wall_flux_of_a_maxwellian():
     """Eq. (12) against quadrature: 4 walls of width L see the column of N / L^2 per unit floor
     area; each hit at normal speed v loses (1 - e_w^2) v^2 / 2 at the rate v f(v), f = N(0, T_xy)."""
@@ -266,6 +286,7 @@ def test_Q_w_is_the_wall_flux_of_a_maxwellian():
     assert T.Q_w(T_xy, N, L, e_w) == pytest.approx(4 * L * (N / L ** 2) * per_area, rel=1e-12)
 
 
+@pytest.mark.unit
 def test_Q_pp_isotropic_limit_is_the_dilute_cooling_rate():
     """theta = 1 (isotropic Maxwellian): eq. (10) must equal the dilute homogeneous loss rate,
     (n omega / 2)(1 - e_p^2) T per volume with omega = 4 n sigma^2 sqrt(pi T) and (1 - e_p^2) T
@@ -280,6 +301,7 @@ def test_Q_pp_isotropic_limit_is_the_dilute_cooling_rate():
     assert float(T.Q_pp(T_z, T_z, N, r_p, L, e_p, g)) == pytest.approx(ref, rel=1e-12)
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("drive", ["sine", "triangle"])
 def test_Q_in_small_amplitude_limit(drive):
     """psi = 1 (a -> 0): the plate's input is the rate of plate hits of the barometric gas,
@@ -306,6 +328,7 @@ def _cli(*args):
                           timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_json_keys_and_errors():
     p = _cli("theta", "--e-p", "0.9", "--json")
     assert p.returncode == 0
@@ -347,6 +370,7 @@ def _cli_inproc(*args):
     return code, err.getvalue()
 
 
+@pytest.mark.slow
 def test_grid_netcdf_units(tmp_path):
     import xarray as xr
     out = tmp_path / "g.nc"
@@ -364,6 +388,7 @@ def test_grid_netcdf_units(tmp_path):
     assert np.allclose(sel["theta"], ds["theta_eq11"].sel(e_p=0.9), rtol=1e-15)
 
 
+@pytest.mark.unit
 def test_qin_kinetic_variant_is_sqrt2_and_still_solves():
     """qin_model='kinetic' multiplies eq. (13) by sqrt(2) only, and the solver still balances."""
     kw = dict(N=50, r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, drive="triangle", a=1e-3, f=30.0)

@@ -11,6 +11,8 @@ import pytest
 
 from granular import validation as V
 
+pytestmark = pytest.mark.unit
+
 
 def by_name(checks, part):
     found = [c for c in checks if part in c["name"]]

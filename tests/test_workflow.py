@@ -23,6 +23,7 @@ SCHEMA = ROOT / "scripts" / "schemas" / "config.schema.yaml"
 
 
 # =========================================================================== planning (unit)
+@pytest.mark.unit
 def test_fmt_is_canonical_and_lossless():
     assert [wf.fmt(x) for x in (50, 0.9, 1.0, 72.648, 1.18e-3, 2.265e-2, 1e-3, 9.81)] == \
         ["50", "0.9", "1", "72.648", "1.18e-3", "2.265e-2", "1e-3", "9.81"]
@@ -31,6 +32,7 @@ def test_fmt_is_canonical_and_lossless():
         assert abs(float(wf.fmt(x)) / x - 1) < 1e-5
 
 
+@pytest.mark.unit
 def test_point_name_encodes_every_physical_number():
     p = dict(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3, g=9.81)
     assert wf.run_key(p) == "sine/N50_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"
@@ -40,6 +42,7 @@ def test_point_name_encodes_every_physical_number():
     assert len(names) == 9 and wf.run_key(p) not in names
 
 
+@pytest.mark.unit
 def test_expand_grid_product_and_union():
     assert wf.expand_grid({"e_p": [0.5, 0.9], "N": [20, 50]}) == [
         {"N": 20, "e_p": 0.5}, {"N": 20, "e_p": 0.9}, {"N": 50, "e_p": 0.5}, {"N": 50, "e_p": 0.9}]
@@ -49,6 +52,7 @@ def test_expand_grid_product_and_union():
     assert wf.expand_grid({"N": [50, 20]}) == wf.expand_grid({"N": [20, 50]})                 # sorted values
 
 
+@pytest.mark.unit
 def test_merge_diagnostics_union_and_conflicts():
     a = dataclasses.asdict(Diagnostics(profiles=True, hist=False, budget=False, dz=1e-3, z_max=0.2))
     b = dataclasses.asdict(Diagnostics(profiles=True, hist=True, budget=True, dz=2e-3, z_min=-1e-3, z_max=0.1,
@@ -63,6 +67,7 @@ def test_merge_diagnostics_union_and_conflicts():
         wf.merge_diagnostics([b, d])
 
 
+@pytest.mark.unit
 def test_merge_control_most_demanding():
     a = dataclasses.asdict(RunControl(t_sample=100, dt_sample=1e-3, target_rel_err=0.01, max_cpu_s=50, t_warmup=5))
     b = dataclasses.asdict(RunControl(t_sample=300, dt_sample=2e-3, target_rel_err=0.002, max_cpu_s=20, t_warmup=9))
@@ -84,6 +89,7 @@ def _is_plain(x):
     return type(x) in (int, float, str, bool)
 
 
+@pytest.mark.unit
 def test_full_config_plan_shares_runs_and_passes_plain_values():
     cfg = load(ROOT / "config.yaml")
     plan = wf.plan(cfg)
@@ -113,6 +119,7 @@ def test_full_config_plan_shares_runs_and_passes_plain_values():
     assert len(plan.scenes["fig4"].points) >= 8
 
 
+@pytest.mark.unit
 def test_paper_parameters_in_config():
     sc = load(ROOT / "config.yaml")["scenes"]
     fig1a = dict(drive="sine", f=72.648, a=1e-3, N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0)
@@ -125,6 +132,7 @@ def test_paper_parameters_in_config():
                                          e_p=0.95, e_w=0.95)
 
 
+@pytest.mark.unit
 def test_plan_rejects_physical_nonsense_naming_scene_and_parameter():
     cfg = load(TEST_CONFIG)
     cfg["scenes"]["fig4"]["grid"] = {"N": [5], "r_p": [3.0e-2]}      # r_p > L/2
@@ -132,6 +140,7 @@ def test_plan_rejects_physical_nonsense_naming_scene_and_parameter():
         wf.plan(cfg)
 
 
+@pytest.mark.unit
 def test_match_frequency_is_used_and_rounded():
     cfg = load(TEST_CONFIG)
     calls = []
@@ -153,12 +162,14 @@ def _validator():
     return jsonschema.Draft202012Validator(load(SCHEMA))
 
 
+@pytest.mark.unit
 def test_schema_accepts_both_configs():
     for cfg in (ROOT / "config.yaml", TEST_CONFIG):
         errors = list(_validator().iter_errors(load(cfg)))
         assert not errors, [e.message for e in errors]
 
 
+@pytest.mark.unit
 def test_schema_matches_the_dataclasses():
     s = load(SCHEMA)["$defs"]
     assert set(s["physics"]["properties"]) == {f.name for f in dataclasses.fields(Physics)}
@@ -166,6 +177,7 @@ def test_schema_matches_the_dataclasses():
     assert set(s["diagnostics"]["properties"]) == {f.name for f in dataclasses.fields(Diagnostics)}
 
 
+@pytest.mark.unit
 @pytest.mark.parametrize("edit, word", [
     (lambda c: c["scenes"]["fig1a"]["physics"].update(radius=1e-3), "radius"),
     (lambda c: c["scenes"]["fig1a"].update(control={"seed": 3}), "seed"),
@@ -182,6 +194,7 @@ def test_schema_rejects_with_the_key(edit, word):
 
 
 # =========================================================================== envs
+@pytest.mark.unit
 def test_envs_consistent():
     req = [l.strip() for l in (ROOT / "envs/requirements.txt").read_text().splitlines()
            if l.strip() and not l.startswith("#")]
@@ -197,6 +210,7 @@ def test_envs_consistent():
 
 
 # =========================================================================== snakemake (subprocess)
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [(), TEST_ARGS], ids=["config.yaml", "config_test.yaml"])
 def test_dry_run(args, tmp_path):
     d = copy_repo(tmp_path / "repo")
@@ -208,6 +222,7 @@ def test_dry_run(args, tmp_path):
         assert re.search(rf"^{rule}\s+\d+", r.stdout, re.M), rule
 
 
+@pytest.mark.unit
 def test_held_out_scenes_are_planned_apart_with_their_theory_models():
     cfg = load(ROOT / "config.yaml")
     plan = wf.plan(cfg)
@@ -223,6 +238,7 @@ def test_held_out_scenes_are_planned_apart_with_their_theory_models():
     assert wf.plan(cfg).scenes["fig4"].theory_models == ["paper"]
 
 
+@pytest.mark.slow
 def test_validity_target_is_not_part_of_all(tmp_path):
     d = copy_repo(tmp_path / "repo")
     jobs = planned_jobs(d, "validity")
@@ -231,6 +247,7 @@ def test_validity_target_is_not_part_of_all(tmp_path):
     assert not any(r == "validity" for r, _ in planned_jobs(d))          # `all` leaves it out
 
 
+@pytest.mark.slow
 def test_single_figure_target_builds_only_its_needs(tmp_path):
     d = copy_repo(tmp_path / "repo")
     jobs = planned_jobs(d, *TEST_ARGS, "fig3")
@@ -240,6 +257,7 @@ def test_single_figure_target_builds_only_its_needs(tmp_path):
                                                         "results/test/scenes/fig3_inset.nc"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit, expect", [
     ("unknown key", "foo"),
     ("nonsense", "r_p"),
@@ -268,6 +286,7 @@ def test_bad_config_fails_before_any_job(tmp_path, edit, expect):
     assert f"'{expect}'" in line or expect in line
 
 
+@pytest.mark.unit
 def test_schema_error_is_one_line_naming_key_and_rule():
     cfg = load(TEST_CONFIG)
     cfg["scenes"]["fig2"]["diagnostics"]["foo"] = 1
@@ -279,6 +298,7 @@ def test_schema_error_is_one_line_naming_key_and_rule():
                                             "1.5 is greater than the maximum of 1")
 
 
+@pytest.mark.slow
 def test_a_missing_scene_is_named(tmp_path):
     """Without the fig2 scene, `all` warns that it leaves fig2 out (and that the old png is stale),
     and `snakemake fig2` names the missing scene instead of 'No rule to produce fig2'."""
@@ -298,6 +318,7 @@ def test_a_missing_scene_is_named(tmp_path):
     assert "fig2 needs the scene(s) fig2, which the config does not define" in r.stdout + r.stderr
 
 
+@pytest.mark.slow
 def test_simulate_checks_its_output_before_any_work(tmp_path):
     """A bad --out fails at once with one line and exit 2 (no traceback, no simulation)."""
     sim = ROOT / "scripts/simulate.py"
@@ -326,6 +347,7 @@ def test_simulate_help_shows_each_default_once():
     assert p.stdout.count("(default 0.9)") == 1
 
 
+@pytest.mark.unit
 def test_the_schema_injects_no_default_into_a_scene():
     """Snakemake's validate() writes schema defaults into every scene's physics/control/diagnostics
     block, where they would override the config's `defaults:` section (a tau_fraction default of 0
@@ -366,6 +388,7 @@ def test_outputs_get_the_umask_mode(tmp_path):
     assert modes == {"a.nc": 0o644, "b.nc": 0o644, "c.md": 0o644, "d.md": 0o640}
 
 
+@pytest.mark.slow
 def test_profile_lets_a_two_thread_job_run_alone(tmp_path):
     """With the default profile and `-j2`, a threads: 2 job (the speed benchmark) never overlaps
     another job (a `cores:` entry in the profile broke this)."""
@@ -405,6 +428,7 @@ def snakefile_plan(d):
     return wf.plan(load(TEST_CONFIG), match_frequency=mf)
 
 
+@pytest.mark.e2e
 def test_e2e_every_output_exists_opens_and_carries_units_and_provenance(e2e):
     import xarray as xr
     d, _ = e2e
@@ -432,6 +456,7 @@ def test_e2e_every_output_exists_opens_and_carries_units_and_provenance(e2e):
     assert len(list((res / "logs/simulate").rglob("*.log"))) == len(plan.runs)
 
 
+@pytest.mark.e2e
 def test_e2e_scene_files_follow_the_grid(e2e):
     import xarray as xr
     d, _ = e2e
@@ -453,6 +478,7 @@ def test_e2e_scene_files_follow_the_grid(e2e):
         assert np.isnan(float(s["theta"].where(~s["has_run"]).max(skipna=False)))
 
 
+@pytest.mark.e2e
 def test_e2e_figure_data(e2e):
     import xarray as xr
     from granular.theory import fluxes
@@ -503,6 +529,7 @@ def test_e2e_figure_data(e2e):
     assert float(f5["fig4_Q_pp_ratio"][0]) == pytest.approx(float(p["Q_pp"]) / float(q["Q_pp"]), rel=1e-9)
 
 
+@pytest.mark.e2e
 def test_e2e_summary(e2e):
     import pandas as pd
     d, _ = e2e
@@ -515,6 +542,7 @@ def test_e2e_summary(e2e):
     assert header[1].startswith("# units:") and "T_xy=m2 s-2" in header[1] and "code_version=" in header[2]
 
 
+@pytest.mark.e2e
 def test_e2e_validation_outputs(e2e):
     """rules/validation.smk: one file per validation scene with its checks, the speed file, the
     figure and VALIDATION.md generated from them (every check of the files is a table row)."""
@@ -554,6 +582,7 @@ def test_e2e_validation_outputs(e2e):
 
 
 
+@pytest.mark.e2e
 def test_e2e_stability_outputs(e2e):
     """rules/stability.smk: one file per configured case, results/stability/summary.nc with one row
     each (in config order), and STABILITY.md generated from it (one table row per case)."""
@@ -576,6 +605,7 @@ def test_e2e_stability_outputs(e2e):
     assert all(o.split(";")[0].replace("|", "\\|") in md for o in outcomes)
     assert f"**{len(cases)} of {len(cases)} cases show their expected behaviour.**" in md
 
+@pytest.mark.e2e
 def test_e2e_nothing_left_to_do(e2e):
     d, _ = e2e
     assert planned_jobs(d, *TEST_ARGS) == []
@@ -586,6 +616,7 @@ ERRORS_JOBS = [("error_vs_runtime", "results/test/paper_figures/error_vs_runtime
                ("cost_table", "results/test/paper_figures/COST.md")]
 
 
+@pytest.mark.e2e
 def test_e2e_error_vs_runtime_and_cost_table(e2e):
     """The work-precision figure and the cost table come out of the test workflow and carry the data."""
     import xarray as xr
@@ -638,6 +669,7 @@ def _edited(d, edit) -> str:
     return "edited.yaml"
 
 
+@pytest.mark.e2e
 def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
     d, _ = e2e
     f = _edited(d, lambda c: c["scenes"]["fig4"]["grid"].update(N=[5, 10, 15]))   # 20 -> 15
@@ -650,6 +682,7 @@ def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
         ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
 
 
+@pytest.mark.e2e
 def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
     d, _ = e2e
     f = _edited(d, lambda c: c["scenes"]["fig2"].setdefault("control", {}).update(t_sample=5.0))  # not on the grid
@@ -660,6 +693,7 @@ def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
         ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
 
 
+@pytest.mark.e2e
 def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
     d, _ = e2e
     # fig3_inset shares (N=5, 10 at r_p = 1.18 mm) with fig3 and (N=10) with fig1a: a longer t_sample
@@ -674,6 +708,7 @@ def test_e2e_shared_run_change_propagates_to_every_scene_using_it(e2e):
                                     "cost_table", "all"}
 
 
+@pytest.mark.slow
 def test_git_commit_is_dirty_for_code_not_for_regenerated_figures(tmp_path):
     """Provenance: a rerun of the workflow rewrites the committed paper_figures/ (not dirty); a
     changed tracked source file is dirty; so is a git that cannot answer."""
@@ -702,6 +737,7 @@ def test_git_commit_is_dirty_for_code_not_for_regenerated_figures(tmp_path):
     assert git_commit(sub).endswith("-dirty")
 
 
+@pytest.mark.e2e
 def test_e2e_a_comment_reruns_nothing_and_a_function_only_its_dependants(e2e):
     """Fingerprints follow the code, not the text: comments, docstrings and formatting rerun nothing
     (not even the edited script's own rule); a new function in theory.py reruns what imports the

@@ -112,7 +112,7 @@ scenes:
     theory:
       N: {logspace: [2, 400, 80]}
 
-# Held-out points (issue 15 item 5): MD scenes the paper does not have, for the validity map
+# Held-out points: MD scenes the paper does not have, for the validity map
 # (paper_figures/validity.pdf|png: every model's T_xy, T_z against the MD at every point). Same
 # structure as `scenes:`; kept apart because they would push `snakemake -j2` (all) past ~15 min:
 # measured on one core, 15 runs: ~150 CPU s of event loop, ~250-300 CPU s as jobs (target `validity`).
@@ -216,7 +216,7 @@ validation:
     repeats: 3
     reference_collisions_per_s: 3.7e+5
 
-# Numerical-stability suite (issue 7; rules/stability.smk, granular/stability.py): stiff and extreme
+# Numerical-stability suite (rules/stability.smk, granular/stability/): stiff and extreme
 # cases, each with an expected behaviour; one job per case under a wall-clock guard, then
 # results/stability/summary.nc and paper_figures/STABILITY.md. Target `stability` (part of `all`).
 stability:

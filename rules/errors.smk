@@ -1,4 +1,4 @@
-# Error against run time (issue 6): the theory's accuracy table, the work-precision figure and the
+# Error against run time: the theory's accuracy table, the work-precision figure and the
 # cost table. Included at the end of the Snakefile (uses PLAN, RESULTS, FIGURES, FIGS, FIGURE_SCENES).
 #
 #   theory_accuracy   results/theory/accuracy.nc          F, G error and time per method

@@ -1,4 +1,4 @@
-# Engine validation against exact hard-sphere results (issue 8), included by the Snakefile.
+# Engine validation against exact hard-sphere results, included by the Snakefile.
 #
 #   validation_scene   results/validation/{elastic,haff,gravity,plate}.nc   (granular.validation)
 #   validation_speed   results/validation/speed.nc     (collisions/s, N = 32000; scripts/bench_engine.py)

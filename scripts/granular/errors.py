@@ -1,4 +1,4 @@
-"""Error against cost: the work-precision figure and the cost table (issue 6). No snakemake import.
+"""Error against cost: the work-precision figure and the cost table. No snakemake import.
 
 * :func:`error_vs_runtime_data` reads the per-batch error trace of run files (``trace_cpu_time``,
   ``trace_theta_rel_err``, ``trace_sim_time``; written by :mod:`granular.run`) and the theory's

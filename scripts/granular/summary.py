@@ -163,7 +163,7 @@ def weighted_line(x, y, err):
     return float(b[0]), float(math.sqrt(cov[0, 0])), float(b[1]), float(math.sqrt(cov[1, 1])), chi2
 
 
-N_DILUTE_FIG4 = 35   # Fig. 4: from here on the corrected model is judged (issue's "N >= 35"; Knudsen below)
+N_DILUTE_FIG4 = 35   # Fig. 4: the corrected model is judged from here on (the Knudsen regime below)
 
 
 def _inset_corrected(df, d, theta_eq11):

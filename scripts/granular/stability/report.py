@@ -13,7 +13,7 @@ def _md(s):
 def render_markdown(ds) -> str:
     recs = dataset_to_records(ds)
     n_pass = sum(r.passed for r in recs)
-    lines = ["# Numerical stability suite (issue 7)", "",
+    lines = ["# Numerical stability suite", "",
              f"Generated from `results/stability/summary.nc` by `scripts/render_stability.py` "
              f"(git {ds.attrs.get('git_commit', '?')}, {ds.attrs.get('created', '?')}). "
              f"**{n_pass} of {len(recs)} cases show their expected behaviour.**", "",

@@ -60,7 +60,7 @@ def validation_markdown(datasets: dict, speed=None) -> str:
         lines += ["## Speed on the standard system", "",
                   f"Elastic periodic gas, N = {int(speed.attrs['N'])}, median of {int(speed.attrs['repeats'])} "
                   f"repeats of ~{speed.attrs['n_coll']:.2g} collisions each, CPU time of the event loop (JIT excluded).",
-                  "", "| phi | collisions / s | us / collision | vs. 3.7e5 coll/s (best C code, issue 8) |",
+                  "", "| phi | collisions / s | us / collision | vs. 3.7e5 coll/s (best C event-driven code) |",
                   "|---|---|---|---|"]
         for i, phi in enumerate(speed["phi"].values):
             c = float(speed["collisions_per_s"].values[i])

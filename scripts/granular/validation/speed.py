@@ -62,5 +62,5 @@ def scene_speed(cfg, periodic_bench=periodic):
     ref = float(cfg.get("reference_collisions_per_s", 3.7e5))
     ds.attrs.update(N=int(cfg["N"]), repeats=int(cfg["repeats"]), n_coll=float(cfg["n_coll"]),
                     reference_collisions_per_s=ref,
-                    reference_note="best C event-driven code on this kind of machine (issue 8)")
+                    reference_note="best C event-driven code on this kind of machine")
     return ds

@@ -29,7 +29,7 @@ def fig4_data(scene, theory):
         out[f"{v}_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN, th[v].values))
     names = ["T_xy_md", "T_xy_md_err", "T_z_md", "T_z_md_err", "T_xy_theory", "T_z_theory",
              "T_xy_peak_theory", "T_xy_theory_at_md", "T_z_theory_at_md"]
-    if "T_z_kinetic" in th:      # the same model with eq. (13) times sqrt(2) (see theory.py)
+    if "T_z_kinetic" in th:      # the same model with eq. (13) times sqrt(2) (granular.theory)
         for v in ("T_xy", "T_z"):
             out[f"{v}_kinetic_theory"] = ("N_theory", th[f"{v}_kinetic"].values)
             out[f"{v}_kinetic_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN,

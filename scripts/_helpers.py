@@ -1,0 +1,116 @@
+"""The one way into a rule script (entry-script code, not library: it may use Snakemake).
+
+A rule script defines ``main(snakemake, log)`` and ends with::
+
+    if __name__ == "__main__":
+        run(main, "<rule>", **default_wildcards)
+
+Under Snakemake's ``script:``, ``run`` takes the ``snakemake`` object of the script's preamble; run
+by hand (``python scripts/<script>.py [wildcard=value ...] [configfile=tests/config_test.yaml]``
+[rule=<another rule of the script>])
+it builds the same object with :func:`mock_snakemake`. Either way ``main`` logs through
+:class:`log_to` into the rule's ``log:``. A user tool that also serves a rule passes its command
+line as ``run(rule_main, "<rule>", cli=main)``.
+
+scripts/ is on ``sys.path`` in both cases: Snakemake adds a local script's folder, Python the
+folder of the script it runs.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class log_to:
+    """Context manager: append stdout/stderr (and a returned ``log(msg)`` callable) to a log file.
+    Without a path, ``log`` writes to stderr and nothing is redirected."""
+
+    def __init__(self, path=None):
+        self.path = path
+
+    def __enter__(self):
+        t0 = time.time()
+        if self.path is None:
+            self.fh = None
+            out = sys.stderr
+        else:
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+            self.fh = out = open(self.path, "a", buffering=1)
+            self._saved = sys.stdout, sys.stderr
+            sys.stdout = sys.stderr = self.fh
+
+        def log(msg):
+            print(f"[{time.strftime('%H:%M:%S')} +{time.time() - t0:7.1f}s] {msg}", file=out, flush=True)
+
+        return log
+
+    def __exit__(self, exc_type, exc, tb):
+        if self.fh is None:
+            return False
+        import traceback
+        if exc is not None:
+            traceback.print_exception(exc_type, exc, tb, file=self.fh)
+        sys.stdout, sys.stderr = self._saved
+        self.fh.close()
+        return False
+
+
+def mock_snakemake(rule: str, configfile=None, **wildcards):
+    """The ``snakemake`` object rule ``rule`` passes to its script for these wildcards (input,
+    output, params, wildcards, threads, resources, log, config, rule), from the Snakefile and
+    config.yaml, or ``configfile`` in its place (as ``snakemake --configfile`` here). Paths are
+    relative to the repository root, which becomes the working directory, as in a job."""
+    from snakemake.api import SnakemakeApi
+    from snakemake.dag import DAG
+    from snakemake.iocontainers import Snakemake
+    from snakemake.jobs import Job
+    from snakemake.settings.types import (
+        ConfigSettings,
+        DAGSettings,
+        OutputSettings,
+        ResourceSettings,
+    )
+
+    configfiles = [Path(configfile).resolve()] if configfile else []
+    with SnakemakeApi(OutputSettings(quiet={"all"})) as api:
+        workflow_api = api.workflow(ResourceSettings(), ConfigSettings(configfiles=configfiles),
+                                    snakefile=ROOT / "Snakefile", workdir=ROOT)
+        workflow_api.dag(DAGSettings())            # parses the Snakefile
+        workflow = workflow_api._workflow          # (the API has no public accessor)
+        rule_ = workflow.get_rule(rule)
+        job = Job(rule_, DAG(workflow, rules=[rule_]), wildcards_dict={k: str(v) for k, v in wildcards.items()})
+        smk = Snakemake(job.input, job.output, job.params, job.wildcards, job.threads, job.resources, job.log,
+                        workflow.config, rule_.name, None, str(ROOT / "scripts"))
+    os.chdir(ROOT)
+    for path in [*smk.output, *smk.log]:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return smk
+
+
+def save_figure(snakemake, data, plot):
+    """A figure rule's outputs (pdf, png and the data as netCDF) from its data; returns the data."""
+    from granular.figures import save
+    out = snakemake.output
+    save(data, out.pdf, out.png, out.data, plot)
+    return data
+
+
+def run(main, rule: str, cli=None, **wildcards):
+    """Call ``main(snakemake, log)`` with Snakemake's object, or else ``cli()`` (a user tool's
+    command line; its return value is the exit code), or else the mock of ``rule`` for the
+    wildcards given here and as ``name=value`` arguments (``configfile=`` and ``rule=`` among them)."""
+    import __main__
+    smk = getattr(__main__, "snakemake", None)
+    if smk is None and cli is not None:
+        sys.exit(cli())
+    if smk is None:
+        if any("=" not in a for a in sys.argv[1:]):
+            sys.exit(f"usage: {sys.argv[0]} [wildcard=value ...] [configfile=FILE] [rule=RULE]\n\n{__main__.__doc__}")
+        wildcards.update(a.split("=", 1) for a in sys.argv[1:])
+        smk = mock_snakemake(wildcards.pop("rule", rule), **wildcards)
+    with log_to(smk.log[0] if len(smk.log) else None) as log:
+        return main(smk, log)

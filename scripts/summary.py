@@ -1,18 +1,18 @@
 """Every MD point vs the model (results/summary.csv) and the paper's claims vs ours (COMPARISON.md).
 
-Command line: python scripts/summary.py --scenes results/scenes/*.nc --figures results/figures/*.nc \
-    --csv results/summary.csv --md paper_figures/COMPARISON.md
+By hand: python scripts/summary.py [configfile=...]   (mocks rule ``summary``, scripts/_helpers.py)
 """
-import argparse
 from pathlib import Path
 
+from _helpers import run
 from granular import summary as S
 from granular.figures import open_all
 from granular.io import provenance
-from granular.workflow import log_to
 
 
-def main(scenes, figures, csv, md, plots, log=print):
+def main(snakemake, log):
+    scenes, figures, plots = snakemake.input.scenes, snakemake.input.figures, snakemake.params.plots
+    csv, md = snakemake.output.csv, snakemake.output.md
     sc = dict(zip([Path(p).stem for p in scenes], open_all(scenes)))
     figs = dict(zip([Path(p).stem for p in figures], open_all(figures)))
     df = S.table(sc, S.theory_point)
@@ -23,15 +23,5 @@ def main(scenes, figures, csv, md, plots, log=print):
     log(f"summary: {len(df)} MD points -> {csv}, {md}")
 
 
-if "snakemake" in globals():
-    sm = snakemake  # noqa: F821
-    with log_to(sm.log[0]) as log:
-        main(sm.input.scenes, sm.input.figures, sm.output.csv, sm.output.md, sm.params.plots, log)
-elif __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--scenes", nargs="+", required=True)
-    ap.add_argument("--figures", nargs="*", default=[])
-    ap.add_argument("--csv", required=True)
-    ap.add_argument("--md", required=True)
-    a = ap.parse_args()
-    main(a.scenes, a.figures, a.csv, a.md, {})
+if __name__ == "__main__":
+    run(main, "summary")

@@ -2,22 +2,17 @@
 rules and adaptive quadrature, all against the closed form in mpmath at 50 digits (itself checked
 against mpmath quadrature of the reduced integrals). Times are medians of repeated timings.
 
-  python scripts/theory_accuracy.py --out results/theory/accuracy.nc [--quick]
+Rule ``theory_accuracy`` (params.quick: fewer repeats). By hand: python scripts/theory_accuracy.py
+[configfile=...]   (mocks the rule, scripts/_helpers.py)
 """
-import os
-import sys
+import time
+import warnings
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import argparse  # noqa: E402
-import time  # noqa: E402
-import warnings  # noqa: E402
-
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
-
-from granular import theory as T  # noqa: E402
-from granular.io import provenance  # noqa: E402
+import numpy as np
+import xarray as xr
+from _helpers import run
+from granular import theory as T
+from granular.io import provenance
 
 THETAS = np.array([1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.75, 0.9, 0.99, 0.999999, 1.0, 1.01, 1.2, 1.5])
 E_PS = (0.3, 0.9)
@@ -50,13 +45,10 @@ def median_time(fn, args_list, repeats, min_time=0.05):
     return float(np.median(per))
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
-    p.add_argument("--out", required=True)
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--quick", action="store_true", help="fewer repeats (smoke test)")
-    a = p.parse_args(argv)
-    repeats = 3 if a.quick else a.repeats
+def main(snakemake, log):
+    out = snakemake.output[0]
+    repeats = 3 if snakemake.params.quick else 7
+    log(f"theory_accuracy: {repeats} repeats -> {out}")
     warnings.simplefilter("ignore")
     ref = {(th, e): tuple(float(v) for v in T.FG_mp(th, e)) for th in THETAS for e in E_PS}
     # the reference closed form against mpmath quadrature of the reduced 1-D integrals
@@ -87,20 +79,13 @@ def main(argv=None):
     ds["method"].attrs.update(long_name="evaluation method of the collision integrals")
     ds.attrs.update(theta_grid=THETAS, e_p_values=np.array(E_PS), reference="closed form in mpmath, 50 digits",
                     reference_vs_mpmath_quadrature=ref_check, **provenance())
-    T.write_dataset(ds, a.out)
+    T.write_dataset(ds, out)
     print(f"reference check (mpmath closed form vs mpmath quadrature): {ref_check:.1e}")
     print(f"{'method':26s} {'max rel err F':>14s} {'max rel err G':>14s} {'time/eval [s]':>14s}")
     for n, f_, g_, t in zip(names, errF, errG, times):
         print(f"{n:26s} {f_:14.2e} {g_:14.2e} {t:14.2e}")
-    print(f"wrote {a.out}")
-    return 0
+    log(f"wrote {out}")
 
 
-if "snakemake" in globals():
-    from granular.workflow import log_to
-    sm = snakemake  # noqa: F821
-    with log_to(sm.log[0]) as log:           # the table is printed into the log
-        log(f"theory_accuracy.py --out {sm.output[0]}{' --quick' if sm.params.quick else ''}")
-        main(["--out", sm.output[0]] + (["--quick"] if sm.params.quick else []))
-elif __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":
+    run(main, "theory_accuracy")           # the table is printed into the log

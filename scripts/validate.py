@@ -1,25 +1,20 @@
 """Run one engine-validation scene (granular.validation) and write results/validation/<scene>.nc.
 
-From Snakemake (rules ``validation_scene`` / ``validation_speed``): ``snakemake.params.scene``
-(elastic | haff | gravity | plate | speed) and ``snakemake.params.settings`` (that scene's
-section of ``validation:`` in config.yaml, plain values); output ``snakemake.output[0]``.
+Rules ``validation_scene`` (params.scene: elastic | haff | gravity | plate) and ``validation_speed``
+(scene speed); params.settings is that scene's section of ``validation:`` in the config.
 
-Command line: python scripts/validate.py SCENE --config config.yaml --out results/validation/SCENE.nc
+By hand: python scripts/validate.py [vscene=haff] [configfile=...]   (mocks rule ``validation_scene``;
+the speed scene's rule is ``validation_speed``)
 """
-import argparse
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from granular import validation as V  # noqa: E402
-from granular.io import provenance, write_netcdf  # noqa: E402
-from granular.workflow import log_to  # noqa: E402
+from _helpers import run
+from granular import validation as V
+from granular.io import provenance, write_netcdf
 
 
-def main(scene, settings, out, versions=None, log=print):
+def main(snakemake, log):
     from granular.run import warm_jit
     warm_jit()
+    scene, settings = snakemake.params.scene, dict(snakemake.params.settings)
     log(f"validation scene {scene}: {settings}")
     if scene == "speed":
         ds = V.scene_speed(settings)
@@ -29,20 +24,10 @@ def main(scene, settings, out, versions=None, log=print):
         ds = V.SCENES[scene](settings)
         for c in V.read_checks(ds):
             log(f"  {V.status(c)}  {c['name']}: {c['value']:.4g} ({c['op']} {c['tolerance']:g})")
-    ds.attrs.update(scene=scene, **provenance(), **(versions or {}))
-    write_netcdf(ds, out)
+    ds.attrs.update(scene=scene, **provenance(), engine_version=snakemake.params.code_version,
+                    validation_version=snakemake.params.validation_version)
+    write_netcdf(ds, snakemake.output[0])
 
 
-if "snakemake" in globals():
-    sm = snakemake  # noqa: F821
-    with log_to(sm.log[0]) as log:
-        main(sm.params.scene, dict(sm.params.settings), sm.output[0],
-             {"engine_version": sm.params.code_version, "validation_version": sm.params.validation_version}, log)
-elif __name__ == "__main__":
-    import yaml
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scene", choices=sorted(V.SCENES) + ["speed"])
-    ap.add_argument("--config", default="config.yaml")
-    ap.add_argument("--out", required=True)
-    a = ap.parse_args()
-    main(a.scene, yaml.safe_load(open(a.config))["validation"][a.scene], a.out)
+if __name__ == "__main__":
+    run(main, "validation_scene", vscene="haff")

@@ -17,11 +17,9 @@ import platform
 import statistics
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from granular import run as R  # noqa: E402
-from granular.params import Diagnostics, Physics, RunControl  # noqa: E402
-from granular.validation.speed import loop_rates, periodic  # noqa: E402  (shared with the speed scene)
+from granular import run as R
+from granular.params import Diagnostics, Physics, RunControl
+from granular.validation.speed import loop_rates, periodic  # shared with the speed scene
 
 
 def fig1a(repeats, t_each):
@@ -39,15 +37,17 @@ def first_collision_latency(repeats=3):
     cache warm (the cost every workflow job pays before simulating)."""
     import subprocess
     import time as _time
-    code = ("import sys, time; t0 = time.time(); sys.path.insert(0, %r)\n"
+    code = ("import time; t0 = time.time()\n"
             "from granular import run as R; from granular.params import *\n"
             "st = R.make_state(Physics(), RunControl(dt_sample=1e-5, t_sample=1.0), Diagnostics()); "
             "n = 0\nwhile st.C[1] + st.C[2] + st.C[3] == 0 and n < 10**5: R.advance_samples(st, 1); n += 1\n"
-            "print(time.time() - t0, int(st.C[1] + st.C[2] + st.C[3]))") % os.path.dirname(os.path.abspath(__file__))
+            "print(time.time() - t0, int(st.C[1] + st.C[2] + st.C[3]))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(os.path.abspath(__file__)),
+                                                        os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
     out = []
     for _ in range(repeats):
         t0 = _time.time()
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
         out.append(_time.time() - t0)
     return {"process_start_to_first_event_s": statistics.median(out)}
 

@@ -5,8 +5,8 @@ From the command line (SI units throughout; m = k = 1, so T is in m^2/s^2):
     python scripts/simulate.py --N 50 --r-p 1.18e-3 --L 2.265e-2 --e-p 0.9 --e-w 1 \
         --drive sine --f 72.648 --a 1e-3 --t-warmup 20 --t-sample 100 --out run.nc
 
-From Snakemake (``script:``): ``snakemake.params.physics``, ``.control`` and ``.diagnostics`` are
-plain dicts of the fields of granular.params.Physics, RunControl and Diagnostics; the output
+Rule ``simulate`` (``rule_main``): ``snakemake.params.physics``, ``.control`` and ``.diagnostics``
+are plain dicts of the fields of granular.params.Physics, RunControl and Diagnostics; the output
 is ``snakemake.output[0]`` and progress goes to ``snakemake.log[0]``.
 """
 
@@ -18,8 +18,7 @@ import argparse  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
+from _helpers import log_to, run  # noqa: E402
 from granular.io import write_netcdf  # noqa: E402
 from granular.params import (BOUNDARIES, DRIVES, Diagnostics, ParameterError, Physics, RunControl,  # noqa: E402
                              build, derive_seed, describe, help_text, spec)
@@ -60,23 +59,22 @@ def check_writable(path: str, what: str) -> None:
         raise OutputError(f"cannot write the {what} {path}: {e.strerror or e}") from None
 
 
-def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None) -> None:
-    """Validate, check the output location, simulate, write atomically. Nothing is written if
-    anything fails."""
+def prepare(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None):
+    """Validate and check the output (and log) location, before any work: (Physics, RunControl,
+    Diagnostics)."""
     ph, ctrl, diag = build(physics, control, diagnostics)
     check_writable(out, "output file")
     if log_file:
         check_writable(log_file, "log file")
+    return ph, ctrl, diag
+
+
+def simulate_to(ph, ctrl, diag, out: str, log) -> None:
+    """Simulate and write atomically; nothing is written if anything fails."""
     c0 = time.process_time()
-    from granular.run import simulate
     import xarray  # noqa: F401  (the run's dataset; imported here, so that it is counted as an import)
+    from granular.run import simulate
     c_imports = time.process_time() - c0
-
-    stream = open(log_file, "a", buffering=1) if log_file else sys.stderr
-
-    def log(msg):
-        print(msg, file=stream, flush=True)
-
     log(f"simulate: {ph}\n  {ctrl}\n  {diag}\n  -> {out}")
     ds = simulate(ph, ctrl, diag, log=log)
     ds.attrs.update(cost_startup_cpu_s=float(_CPU0), cost_startup_wall_s=float(process_age_s() - (time.time() - _WALL0)),
@@ -86,8 +84,6 @@ def run(physics: dict, control: dict, diagnostics: dict, out: str, log_file=None
     log(f"done: theta = {float(ds.theta):.5f} +- {float(ds.theta_err):.2e}, {a['n_collisions']} collisions "
         f"in {a['cpu_time_s']:.2f} CPU s ({a['n_collisions'] / max(a['cpu_time_s'], 1e-9):.3g}/s), "
         f"stop: {a['stop_reason']}, steady: {bool(a['steady_state'])}")
-    if log_file:
-        stream.close()
 
 
 def _add_fields(p: argparse.ArgumentParser, cls, group: str):
@@ -147,7 +143,9 @@ def main(argv=None) -> int:
     try:
         if "seed" not in groups["control"]:
             groups["control"]["seed"] = derive_seed(Physics(**groups["physics"]))
-        run(groups["physics"], groups["control"], groups["diagnostics"], args["out"], args["log"])
+        ph, ctrl, diag = prepare(groups["physics"], groups["control"], groups["diagnostics"], args["out"], args["log"])
+        with log_to(args["log"]) as log:
+            simulate_to(ph, ctrl, diag, args["out"], log)
     except (ParameterError, OutputError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -157,13 +155,10 @@ def main(argv=None) -> int:
     return 0
 
 
-def _from_snakemake(sm) -> None:
-    run(dict(sm.params.physics), dict(sm.params.control), dict(sm.params.diagnostics),
-        str(sm.output[0]), str(sm.log[0]) if len(sm.log) else None)
+def rule_main(snakemake, log) -> None:
+    p, out = snakemake.params, str(snakemake.output[0])
+    simulate_to(*prepare(dict(p.physics), dict(p.control), dict(p.diagnostics), out), out, log)
 
 
 if __name__ == "__main__":
-    if "snakemake" in globals():
-        _from_snakemake(snakemake)  # noqa: F821
-    else:
-        sys.exit(main())
+    run(rule_main, "simulate", cli=main)

@@ -1,7 +1,7 @@
 """Run one numerical-stability case, or combine the cases into the summary (granular.stability.runner).
 
 Snakemake: rule ``stability_case`` (one case -> results/stability/cases/<case>.nc) and rule
-``stability_summary`` (all case files -> results/stability/summary.nc).
+``stability_summary`` (all case files -> results/stability/summary.nc), through ``rule_main``.
 
 Command line:
     python scripts/stability.py run CASE [CASE ...] --out-dir DIR [--level quick|full] [--wall-s S]
@@ -12,12 +12,10 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _helpers import run
 
-from granular.stability import runner  # noqa: E402
-# STABILITY_VERSION (this script's fingerprint) also versions paper_figures/STABILITY.md
-from granular.stability import report  # noqa: E402, F401
-from granular.workflow import log_to  # noqa: E402
+# report is imported so that this script's fingerprint (STABILITY_VERSION) also versions STABILITY.md
+from granular.stability import report, runner  # noqa: F401
 
 
 def run_one(case, level, wall_s, out, log=print):
@@ -61,13 +59,14 @@ def _cli(argv=None):
     return 1 if fails else 0
 
 
-if "snakemake" in globals():
-    sm = snakemake  # noqa: F821
-    with log_to(sm.log[0]) as log:
-        if sm.rule == "stability_summary":
-            runner.combine(list(sm.input), sm.output[0])
-            log(f"summary of {len(sm.input)} cases -> {sm.output[0]}")
-        else:
-            run_one(sm.params.case, sm.params.level, float(sm.params.wall_s), sm.output[0], log)
-elif __name__ == "__main__":
-    sys.exit(_cli())
+def rule_main(snakemake, log):
+    if snakemake.rule == "stability_summary":
+        runner.combine(list(snakemake.input), snakemake.output[0])
+        log(f"summary of {len(snakemake.input)} cases -> {snakemake.output[0]}")
+    else:
+        p = snakemake.params
+        run_one(p.case, p.level, float(p.wall_s), snakemake.output[0], log)
+
+
+if __name__ == "__main__":
+    run(rule_main, "stability_case", cli=_cli)

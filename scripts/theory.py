@@ -1,4 +1,4 @@
-"""CLI of the analytic model (granular.theory); also a Snakemake ``script:``.
+"""CLI of the analytic model (granular.theory); also the script of rule ``theory`` (``rule_main``).
 
   python scripts/theory.py theta --e-p 0.9 [--json]
   python scripts/theory.py solve --N 50 --r-p 1.18e-3 --L 4.8e-2 --e-p 0.95 --e-w 0.95 \\
@@ -9,17 +9,14 @@
 
 Bad input exits with code 2 and a message naming the parameter.
 """
-import os
+import argparse
+import json
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-
-from granular import theory  # noqa: E402
-from granular.params import describe  # noqa: E402
-from granular.theory import ParameterError, TheoryError  # noqa: E402
+from _helpers import run
+from granular import theory
+from granular.params import describe
+from granular.theory import ParameterError, TheoryError
 
 SOLVE_KEYS = ("T_xy", "T_z", "theta", "gamma", "psi", "Q_in", "Q_pp", "Q_w", "Q_z", "residual", "converged")
 
@@ -64,7 +61,7 @@ def _plain(v):
     return float(v)
 
 
-def run(argv=None):
+def cli(argv=None):
     parser = _parser()
     args = parser.parse_args(argv)
     if args.list_corrections:
@@ -105,28 +102,28 @@ def run(argv=None):
 
 def main(argv=None):
     try:
-        return run(argv)
+        return cli(argv)
     except ParameterError as e:
         print(f"theory.py: error: {e}", file=sys.stderr)
         return 2
 
 
-def _from_snakemake(smk):
-    """Snakemake ``script:`` entry: params.grid = {parameter: [values]} -> output[0] (netCDF)."""
-    grid = dict(smk.params.grid)
+def rule_main(snakemake, log):
+    """Rule ``theory``: params.grid = {parameter: [values]} -> output[0] (netCDF)."""
+    p = snakemake.params
+    grid = dict(p.grid)
     psi_model = grid.pop("psi_model", "exact")
-    models = list(getattr(smk.params, "models", None) or ["paper"])
-    corrections = getattr(smk.params, "corrections", None)
+    models = list(getattr(p, "models", None) or ["paper"])
+    corrections = getattr(p, "corrections", None)
+    log(f"theory {getattr(p, 'scene', '')}: models {models}, psi {psi_model}, grid {grid}")
     ds = theory.theory_grid(psi_model=psi_model, models=models, corrections=corrections, **grid)
     from granular.io import provenance  # created, git_commit, package versions (workflow contract)
     ds.attrs.update(provenance())
-    ds.attrs["scene"] = str(getattr(smk.params, "scene", ""))
-    ds.attrs["code_version"] = str(getattr(smk.params, "code_version", ""))
-    theory.write_dataset(ds, smk.output[0])
+    ds.attrs["scene"] = str(getattr(p, "scene", ""))
+    ds.attrs["code_version"] = str(getattr(p, "code_version", ""))
+    theory.write_dataset(ds, snakemake.output[0])
+    log(f"wrote {snakemake.output[0]} ({' x '.join(f'{k}={n}' for k, n in ds.sizes.items())})")
 
 
 if __name__ == "__main__":
-    if "snakemake" in globals():
-        _from_snakemake(globals()["snakemake"])
-    else:
-        sys.exit(main())
+    run(rule_main, "theory", cli=main)

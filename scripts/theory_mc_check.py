@@ -5,18 +5,13 @@
 Writes, for several (theta, e_p), the ratios MC / paper of Q_z, Q_pp and Q_z/Q_pp with their
 1-sigma errors and the deviation in units of sigma; prints a table.
 """
-import os
+import argparse
 import sys
+import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-import argparse  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
-
-from granular import theory as T  # noqa: E402
+import numpy as np
+import xarray as xr
+from granular import theory as T
 
 CASES = [(1.0, 0.5), (0.796, 0.9), (0.5, 0.9), (0.2, 0.3), (0.05, 0.0), (1e-3, 0.5), (1.3, 0.7), (0.9, 0.99)]
 

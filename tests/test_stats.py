@@ -1,4 +1,4 @@
-"""Are the error bars right?  (issue 6)
+"""Are the error bars right?
 
 1. Synthetic: on AR(1) series, whose variance of the mean is known exactly, the blocking
    estimator recovers it on average over many realisations. The same check flags the naive
@@ -292,7 +292,11 @@ def test_loose_target_stops_early_with_target():
     assert ds.attrs["stop_reason"] == "target"
     assert ds.attrs["sim_time_s"] < 0.5 * 200.0
     assert rel < target and tr[-1] == pytest.approx(rel, rel=1e-12)    # the file records what it achieved
-    assert np.all(tr[R.MIN_BATCHES - 1:-1] >= target)                     # ... at the first chance
+    # ... at the first evaluation that may stop (from batch MIN_BATCHES on; theta's error is
+    # evaluated on run.next_evaluation's schedule, every batch once the target is near)
+    may_stop = (ds["trace_sim_time"].values >= R.MIN_BATCHES * 200.0 / R.N_BATCHES * (1 - 1e-9)) \
+        & ds["trace_theta_plateau"].values.astype(bool)
+    assert may_stop[-1] and np.all(tr[may_stop][:-1] >= target)
 
 
 @pytest.mark.unit
@@ -317,4 +321,8 @@ def test_without_target_or_budget_runs_to_t_sample():
     ds = _run(t_sample=20.0, target_rel_err=0.0, max_cpu_s=0.0)
     assert ds.attrs["stop_reason"] == "t_sample"
     assert 20.0 * (1 - 1 / R.N_BATCHES) <= ds.attrs["sim_time_s"] <= 20.0   # whole batches
-    assert ds.sizes["trace"] == R.N_BATCHES
+    schedule, nb = [], 1
+    while nb < R.N_BATCHES:
+        schedule.append(nb)
+        nb = R.next_evaluation(nb, math.nan, 0.0)
+    assert ds.sizes["trace"] == len(schedule) + 1             # the schedule, and the last batch

@@ -64,6 +64,7 @@ VARIABLES = {
     "trace_cpu_time": ("s", "CPU time of the event loop at the trace point"),
     "trace_theta_rel_err": ("1", "running relative standard error of theta"),
     "trace_theta": ("1", "running estimate of theta"),
+    "trace_theta_plateau": ("1", "1 if the running error had a blocking plateau (a target may stop the run)"),
 }
 
 

@@ -499,7 +499,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             continue                  # theta's error costs O(samples): evaluated on a schedule
         th, th_err, plateau = _theta(S_all[:n_done]) if n_done >= 8 else (math.nan, math.nan, False)
         rel = abs(th_err / th) if th else math.nan
-        trace.append((n_done * dt, cpu - cpu_warm, rel, th))
+        trace.append((n_done * dt, cpu - cpu_warm, rel, th, float(plateau)))
         next_eval = next_evaluation(nb, rel, ctrl.target_rel_err)
         if ctrl.progress_s and time.time() - last_log > ctrl.progress_s:
             last_log = time.time()
@@ -627,11 +627,12 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
             ds[name] = ("v", hist[q, :nhb] / (tot * wv) if tot > 0 else np.full(nhb, np.nan))
         attrs["hist_samples"] = float(hist[0].sum())
         attrs["hist_outside"] = float(hist[0, nhb:].sum() + hist[1, nhb:].sum() + hist[2, nhb:].sum())
-    tr = np.array(trace) if trace else np.zeros((0, 4))
+    tr = np.array(trace) if trace else np.zeros((0, 5))
     ds["trace_sim_time"] = ("trace", tr[:, 0])
     ds["trace_cpu_time"] = ("trace", tr[:, 1])
     ds["trace_theta_rel_err"] = ("trace", tr[:, 2])
     ds["trace_theta"] = ("trace", tr[:, 3])
+    ds["trace_theta_plateau"] = ("trace", tr[:, 4].astype(np.int8))   # 1: the error had a plateau (may stop)
     # steady-state evidence: theta over the two halves of the sample
     h = S.shape[0] // 2
     if h >= 8:

@@ -743,11 +743,12 @@ def test_e2e_a_comment_reruns_nothing_and_a_function_only_its_dependants(e2e):
     (not even the edited script's own rule); a new function in theory.py reruns what imports the
     theory, and no simulation or engine-only stability case."""
     d, _ = e2e
-    eng, th, sim = (d / "scripts/granular/engine.py", d / "scripts/granular/theory.py", d / "scripts/simulate.py")
+    eng, th, sim = (d / "scripts/granular/engine.py", d / "scripts/granular/theory/solver.py", d / "scripts/simulate.py")
     saved = {p: p.read_text() for p in (eng, th, sim)}
     try:
         eng.write_text(saved[eng].replace("\ndef ", "\n# an added comment\n\n\ndef ", 1) + "\n# end\n")
         th.write_text(saved[th] + "\n# a comment at the end of the theory\n")
+        assert saved[sim].startswith('"""Run one event-driven')
         sim.write_text(saved[sim].replace('"""Run one event-driven', '"""Run one (documented) event-driven', 1))
         assert planned_jobs(d, *TEST_ARGS) == []
         th.write_text(saved[th] + "\n\ndef _an_added_helper():\n    return 1\n")

@@ -8,15 +8,11 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 
 
-def code_version(*modules: str) -> str:
-    """A short fingerprint of the library's source files (all ``*.py`` here, or the named ones).
-
-    The workflow passes it to rules as a ``params:`` value, so editing the engine reruns the
-    simulations that depend on it (Snakemake's code trigger only sees the script file itself).
-    """
-    files = sorted(_HERE.glob("*.py")) if not modules else [_HERE / m for m in modules]
+def code_version() -> str:
+    """Provenance: a short hash of every source file of the package (written into each output file
+    as ``code_version``). Reruns are decided by the rules' own fingerprints (granular.fingerprint)."""
     h = hashlib.sha256()
-    for p in files:
-        h.update(p.name.encode())
+    for p in sorted(_HERE.rglob("*.py")):
+        h.update(p.relative_to(_HERE).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]

@@ -3,7 +3,7 @@
 Every correction multiplies one or more of the paper's fluxes, eqs. (8), (10), (12), (13), by a
 factor computed from (T_xy, T_z) and the parameters; nothing here is fitted. ``solve`` finds the
 temperatures of eqs. (4), (5) with the corrected fluxes; ``ingredients`` gives the collision rates
-and the means per collision that the MD measures. Units SI with m = k = 1, as in theory.py.
+and the means per collision that the MD measures. Units SI with m = k = 1, as in granular.theory.
 """
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def parse_variant(name, corrections=None):
 
 # =============================================================================== plate (eq. 13)
 # Per particle arriving with speed c = y u (Maxwellian downward flux at T_z), the ballistic plate
-# model of theory.py gives the mean momentum taken up, u m(y), and the mean number of plate hits
+# model of granular.theory gives the mean momentum taken up, u m(y), and the mean number of plate hits
 # h(y). For the triangle both are exact piecewise forms (MODEL.md); y m(y) and y h(y):
 _YM_TRI = {1: (0, 2, 2), 2: (-1, 4, 1), 3: (11, -6, 3)}       # p + q y + r y^2 on [k-1, k]; 2 + 2y^2 beyond
 _YH_TRI = {1: (0, 1, 0), 2: (-0.5, 1.5, 0), 3: (1.5, 0.5, 0)}  # y beyond 3

@@ -69,7 +69,6 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     ap.add_argument("--md", default=None, help="write a Markdown table here (e.g. paper_figures/PRECISION.md)")
     a = ap.parse_args(argv)
-    sys.path.insert(0, str(HERE / "scripts"))
     from granular import workflow as wf
     from granular.theory import match_frequency
     plan = wf.plan(yaml.safe_load(Path(a.config).read_text()), match_frequency=match_frequency)

@@ -474,8 +474,6 @@ def test_nan_cannot_look_like_agreement():
 
 @slow
 def test_summary_and_markdown_are_generated_from_results(tmp_path):
-    import subprocess
-    import sys
     import xarray as xr
     recs = [runner.run_case("tall_flight_static", "quick"), runner.run_case("cli_restitution", "quick")]
     bad = record.Record(case="made_up", group="engine", expected="x", outcome="went wrong | badly", passed=False,
@@ -492,9 +490,9 @@ def test_summary_and_markdown_are_generated_from_results(tmp_path):
         assert ds["passed"].values.tolist() == [int(recs[0].passed), int(recs[1].passed), 0]
         assert ds["wall_s"].attrs["units"] == "s" and ds.attrs["n_cases"] == 3
     md = tmp_path / "STABILITY.md"
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "render_stability.py"), str(tmp_path / "summary.nc"),
-                        str(md)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
+    import render_stability                    # the rule script, called as Snakemake would
+    from types import SimpleNamespace
+    render_stability.main(SimpleNamespace(input=[str(tmp_path / "summary.nc")], output=[str(md)]), print)
     text = md.read_text()
     rows = [ln for ln in text.splitlines() if ln.startswith("| `")]
     assert len(rows) == 3

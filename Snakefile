@@ -8,9 +8,9 @@
 #                        validity                the held-out scenes' map (not part of `all`)
 #                        summary                 results/summary.csv, paper_figures/COMPARISON.md
 #   rules/validation.smk validation              the engine against exact results, VALIDATION.md
-#   rules/errors.smk     error_vs_runtime, cost_table   work-precision figure, COST.md
+#   rules/precision.smk  error_vs_runtime, cost_table   work-precision figure, COST.md
 #   rules/stability.smk  stability               stiff and extreme cases, STABILITY.md
-#   rules/common.smk     helpers: code fingerprints, log/benchmark paths, file names
+#   rules/common.smk     helpers: code fingerprints, log/benchmark paths, file names, precision jobs
 import os
 import sys
 from pathlib import Path
@@ -93,7 +93,7 @@ include: "rules/simulate.smk"  # numba_cache, simulate
 include: "rules/scenes.smk"  # aggregate, theory
 include: "rules/figures.smk"  # fig1 .. fig6, validity (not in all), summary
 include: "rules/validation.smk"  # the engine against exact results
-include: "rules/errors.smk"  # error against run time, cost table
+include: "rules/precision.smk"  # error against run time, cost table
 include: "rules/stability.smk"  # stiff and extreme cases
 
 

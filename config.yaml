@@ -55,7 +55,7 @@ defaults:
     t_c: 1.0e-7
     progress_s: 30.0
 
-errors:                     # work-precision figure and cost table (rules/errors.smk)
+precision:                  # work-precision figure and cost table (rules/precision.smk)
   theory_accuracy_quick: false   # true: 3 timing repeats instead of 7
   points_per_decade: 8      # error traces thinned to log-spaced points
 

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from _helpers import run
-from granular import errors as ER
+from granular import precision
 from granular.io import provenance
 
 
@@ -15,14 +15,14 @@ def main(snakemake, log):
     jobs = dict(p.jobs)
     groups = {k: list(v) for k, v in p.groups.items()}
     if p.benchmarks:                     # other rule files' jobs join the total
-        extra = ER.other_benchmarks(p.benchmarks, jobs, tuple(p.planned_dirs))
+        extra = precision.other_benchmarks(p.benchmarks, jobs, tuple(p.planned_dirs))
         jobs.update(extra)
         groups.setdefault("all", []).extend(extra)
-    t = ER.cost_tables(jobs, groups)
-    t["simulate_breakdown"] = ER.simulation_breakdown(list(snakemake.input.runs), t["jobs"])
+    t = precision.cost_tables(jobs, groups)
+    t["simulate_breakdown"] = precision.simulation_breakdown(list(snakemake.input.runs), t["jobs"])
     md, data = snakemake.output.md, snakemake.output.data
     Path(md).parent.mkdir(parents=True, exist_ok=True)
-    Path(md).write_text(ER.cost_markdown(t))
+    Path(md).write_text(precision.cost_markdown(t))
     Path(data).parent.mkdir(parents=True, exist_ok=True)
     t["units"] = {"cpu_time_s": "s", "wall_time_s": "s", "max_rss_mb": "MB", "cpu_time": "s", "s": "s",
                   "max_rss": "MB"}

@@ -4,7 +4,7 @@ error traces) and the theory's F, G accuracy against evaluation time (results/th
 By hand: python scripts/plot_error_vs_runtime.py [configfile=...]   (mocks rule ``error_vs_runtime``)
 """
 from _helpers import run
-from granular import errors as ER
+from granular import precision
 from granular import figures as F
 
 
@@ -13,8 +13,8 @@ def main(snakemake, log):
     paths = sorted({p for ps in scene_runs.values() for p in ps})
     runs = dict(zip(paths, F.open_all(paths)))
     (acc,) = F.open_all([snakemake.input.accuracy])
-    d = ER.error_vs_runtime_data(scene_runs, runs, acc, snakemake.params.points_per_decade)
-    F.save(d, out.pdf, out.png, out.data, ER.plot_error_vs_runtime)
+    d = precision.error_vs_runtime_data(scene_runs, runs, acc, snakemake.params.points_per_decade)
+    F.save(d, out.pdf, out.png, out.data, precision.plot_error_vs_runtime)
     for s in d["scene"].values:
         e = d.sel(scene=s)
         log(f"{s}: {e['run_key'].item()} stop={e['stop_reason'].item()} "

@@ -48,8 +48,8 @@ scenes:
     diagnostics: {budget: true, profiles: true}
     theory: {N: {logspace: [2, 40, 12]}}
 
-# work-precision figure and cost table (rules/errors.smk): quick timings
-errors: {theory_accuracy_quick: true}
+# work-precision figure and cost table (rules/precision.smk): quick timings
+precision: {theory_accuracy_quick: true}
 
 # tiny engine validation (rules/validation.smk): same tolerances as config.yaml, little statistics
 validation:

@@ -67,7 +67,7 @@ def slurm_dry_run(tmp_path_factory):
 
 def _cost_label(bench):
     """The COST.json row of a job: its benchmark file's first path component under benchmarks/, as
-    errors.cost_tables labels rules (stability_case, stability_summary, ... share "stability")."""
+    precision.cost_tables labels rules (stability_case, stability_summary, ... share "stability")."""
     label = bench.split("/benchmarks/", 1)[1].split("/")[0].removesuffix(".tsv")
     assert label in COST["per_rule"], f"no COST.json row for {bench}"
     return label
@@ -88,7 +88,7 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
     for rule, mem, runtime, _, bench in slurm_dry_run:
         if rule == "cost_table":
             # the table does not measure itself (it is written before its own benchmark file, and
-            # errors.other_benchmarks skips that file): no row by design; it reads a few hundred
+            # precision.other_benchmarks skips that file): no row by design; it reads a few hundred
             # small files (measured at 7f468a1: 0.8 s, 135 MB), so the defaults must do
             assert "cost_table" not in COST["per_rule"]
             assert mem <= 1000 and runtime <= 10, (rule, mem, runtime)

@@ -611,8 +611,8 @@ def test_e2e_nothing_left_to_do(e2e):
     assert planned_jobs(d, *TEST_ARGS) == []
 
 
-# rules/errors.smk: the work-precision figure reads every run's trace, the cost table every job's benchmark
-ERRORS_JOBS = [("error_vs_runtime", "results/test/paper_figures/error_vs_runtime.pdf"),
+# rules/precision.smk: the work-precision figure reads every run's trace, the cost table every job's benchmark
+PRECISION_JOBS = [("error_vs_runtime", "results/test/paper_figures/error_vs_runtime.pdf"),
                ("cost_table", "results/test/paper_figures/COST.md")]
 
 
@@ -679,7 +679,7 @@ def test_e2e_grid_change_reruns_exactly_the_affected_jobs(e2e):
         ("aggregate", "results/test/scenes/fig4.nc"),
         ("fig4", "results/test/paper_figures/fig4.pdf"), ("fig5", "results/test/paper_figures/fig5.pdf"),
         ("fig6", "results/test/paper_figures/fig6.pdf"),
-        ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
+        ("summary", "results/test/summary.csv"), *PRECISION_JOBS, ("all", "")])
 
 
 @pytest.mark.e2e
@@ -690,7 +690,7 @@ def test_e2e_param_change_reruns_exactly_the_affected_jobs(e2e):
     assert jobs == sorted([
         ("simulate", "results/test/runs/sine/N10_rp1.18e-3_ep0.9_ew1_f30_a1e-3_L4.8e-2_g9.81.nc"),
         ("aggregate", "results/test/scenes/fig2.nc"), ("fig2", "results/test/paper_figures/fig2.pdf"),
-        ("summary", "results/test/summary.csv"), *ERRORS_JOBS, ("all", "")])
+        ("summary", "results/test/summary.csv"), *PRECISION_JOBS, ("all", "")])
 
 
 @pytest.mark.e2e

@@ -59,8 +59,8 @@ properties:
     default: {}
     propertyNames: {pattern: "^validity_[A-Za-z0-9_]+$"}
     additionalProperties: {$ref: "#/$defs/scene"}
-  errors:
-    description: "work-precision figure and cost table (rules/errors.smk, granular.errors)"
+  precision:
+    description: "work-precision figure and cost table (rules/precision.smk, granular.precision)"
     type: object
     additionalProperties: false
     properties:

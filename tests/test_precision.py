@@ -1,24 +1,24 @@
-"""granular.errors: log thinning of the error trace, the work-precision data, the cost table."""
+"""granular.precision: log thinning of the error trace, the work-precision data, the cost table."""
 import math
 
 import numpy as np
 import pytest
 import xarray as xr
 
-from granular import errors as ER
+from granular import precision
 
 pytestmark = pytest.mark.unit
 
 
 def test_thin_log_is_log_spaced_and_keeps_the_ends():
     t = np.arange(1, 257) * 0.5                  # a run's trace: one point per batch, linear in time
-    i = ER.thin_log(t, per_decade=8)
+    i = precision.thin_log(t, per_decade=8)
     assert i[0] == 0 and i[-1] == t.size - 1
     assert np.all(np.diff(i) > 0)
     steps = np.diff(np.log10(t[i]))[t[i][:-1] >= 10 * t[0]]   # below that the data itself is sparser
     assert steps.max() < 2.0 / 8                  # no hole wider than ~2 targets
     assert i.size <= 8 * math.log10(256) + 2      # ~8 per decade, not 256
-    assert ER.thin_log([np.nan, 0.0, -1.0]).size == 0
+    assert precision.thin_log([np.nan, 0.0, -1.0]).size == 0
 
 
 def _run(cpu, rel, stop="t_sample"):
@@ -36,7 +36,7 @@ def test_error_vs_runtime_data_plots_the_traces():
                                                                         "max_rel_error_G")},
                      coords={"method": ["closed_form", "gauss"]})
     acc["time_per_eval_s"] = ("method", np.array([1e-4, 1e-5]))
-    d = ER.error_vs_runtime_data({"s1": ["a", "b", "c"], "s2": ["c"]}, runs, acc)
+    d = precision.error_vs_runtime_data({"s1": ["a", "b", "c"], "s2": ["c"]}, runs, acc)
     assert list(d["run_key"].values) == ["b", "c"]          # the median-cost run of each scene
     assert str(d["stop_reason"].sel(scene="s1").values) == "max_cpu_s"
     assert float(d["trace_slope"].sel(scene="s1")) == pytest.approx(-0.5, abs=1e-9)
@@ -61,42 +61,42 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
             "fig1": {"rule": "fig1", "benchmark": bench("fig1", 2, 1.5, 150)},
             "fig2": {"rule": "fig2", "benchmark": str(tmp_path / "nope.tsv")}}
     groups = {"fig1": ["numba_cache", "simulate/a", "fig1"], "fig2": ["numba_cache", "simulate/b", "fig2"]}
-    t = ER.cost_tables(jobs, groups)
+    t = precision.cost_tables(jobs, groups)
     assert t["per_rule"]["simulate"] == {"jobs": 2, "measured": 2, "cpu_time_s": 147.0, "wall_time_s": 150.0,
                                          "longest_job_s": 100.0, "max_rss_mb": 250.0}
     assert t["per_figure"]["fig1"]["cpu_time_s"] == pytest.approx(9 + 98 + 1.5)
     assert t["per_figure"]["fig2"]["measured"] == 2 and t["missing"] == ["fig2"]
     assert t["total"]["cpu_time_s"] == pytest.approx(157.5) and t["total"]["max_rss_mb"] == 300.0
     assert t["total"]["wall_time_2cores_estimate_s"] == pytest.approx(100.0)   # the longest job dominates
-    md = ER.cost_markdown(t)
+    md = precision.cost_markdown(t)
     assert "| `simulate` | 2 | 147.0 | 150.0 | 100.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
     bench("validation/elastic", 5, 4, 100)
-    extra = ER.other_benchmarks(tmp_path, jobs)
+    extra = precision.other_benchmarks(tmp_path, jobs)
     assert list(extra) == ["validation/elastic"] and extra["validation/elastic"]["rule"] == "validation"
 
 
 def test_figure_starts_where_the_run_trusts_its_error():
     from granular import run
-    assert ER.FIRST_BATCH == run.MIN_BATCHES
+    assert precision.FIRST_BATCH == run.MIN_BATCHES
 
 
 def test_simulation_breakdown_sums_the_phases_and_the_rest(tmp_path):
     import xarray as xr
-    from granular import errors as ER
+    from granular import precision
     files = []
     for i, loop in enumerate((2.0, 3.0)):
         p = tmp_path / f"r{i}.nc"
-        attrs = {f"cost_{k}_cpu_s": 0.1 for k, _ in ER.SIM_PHASES}
+        attrs = {f"cost_{k}_cpu_s": 0.1 for k, _ in precision.SIM_PHASES}
         attrs["cost_event_loop_cpu_s"] = loop
         xr.Dataset(attrs=attrs).to_netcdf(p)
         files.append(p)
     jobs = {"simulate/a": {"rule": "simulate", "cpu_time": 4.0}, "simulate/b": {"rule": "simulate", "cpu_time": 5.0},
             "fig1": {"rule": "fig1", "cpu_time": 9.0}}
-    b = ER.simulation_breakdown(files, jobs)
+    b = precision.simulation_breakdown(files, jobs)
     assert b["runs"] == 2 and b["phases_cpu_s"]["event_loop"] == 5.0
     assert b["benchmark_cpu_s"] == 9.0
-    assert abs(b["outside_cpu_s"] - (9.0 - 5.0 - 2 * 0.1 * (len(ER.SIM_PHASES) - 1))) < 1e-12
-    md = ER.cost_markdown({"total": {"measured": 1, "jobs": 1, "cpu_time_s": 1.0, "wall_time_s": 1.0, "max_rss_mb": 1.0,
-                                     "wall_time_2cores_estimate_s": 1.0}, "per_figure": {}, "per_rule": {},
-                           "missing": [], "simulate_breakdown": b})
+    assert abs(b["outside_cpu_s"] - (9.0 - 5.0 - 2 * 0.1 * (len(precision.SIM_PHASES) - 1))) < 1e-12
+    md = precision.cost_markdown({"total": {"measured": 1, "jobs": 1, "cpu_time_s": 1.0, "wall_time_s": 1.0,
+                                            "max_rss_mb": 1.0, "wall_time_2cores_estimate_s": 1.0},
+                                  "per_figure": {}, "per_rule": {}, "missing": [], "simulate_breakdown": b})
     assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| outside the script | 2.4 | 26.7% |" in md

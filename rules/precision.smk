@@ -5,7 +5,7 @@
 #   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc
 #   cost_table        paper_figures/COST.md, COST.json    (terminal target; COST.json: the measured
 #                                                         peaks the rules' resources are set from)
-include: "errors_common.smk"  # ERRORS, error_scene_runs, cost_jobs
+# Helpers (rules/common.smk): PRECISION (the config's `precision` section), error_scene_runs, cost_jobs.
 
 
 rule theory_accuracy:
@@ -13,7 +13,7 @@ rule theory_accuracy:
     output:
         f"{RESULTS}/theory/accuracy.nc",
     params:
-        quick=bool(ERRORS["theory_accuracy_quick"]),
+        quick=bool(PRECISION["theory_accuracy_quick"]),
         code_version=code_version("theory_accuracy.py"),
     log:
         logs("theory_accuracy"),
@@ -42,7 +42,7 @@ rule error_vs_runtime:
         data=f"{RESULTS}/figures/error_vs_runtime.nc",
     params:
         scene_runs=error_scene_runs(),
-        points_per_decade=int(ERRORS["points_per_decade"]),
+        points_per_decade=int(PRECISION["points_per_decade"]),
         code_version=code_version("plot_error_vs_runtime.py"),
     log:
         logs("error_vs_runtime"),

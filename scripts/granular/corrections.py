@@ -30,7 +30,7 @@ CORRECTIONS = OrderedDict([
 DERIVED = tuple(CORRECTIONS)   # all of them are derived; none is fitted
 MODELS = ("paper", "kinetic", "corrected")
 
-from . import theory as T  # noqa: E402  (after CORRECTIONS: theory imports it from here)
+from . import theory  # noqa: E402  (after CORRECTIONS: theory imports it from here)
 
 
 def check_corrections(corrections):
@@ -96,14 +96,14 @@ def _poly_gauss(pieces, tail, x):
 @lru_cache(maxsize=None)
 def _sine_table(n_panels=48, order=10):
     """y m(y) and y h(y) of the sine on composite Gauss-Legendre nodes of [0, 3U/u] (ballistic model)."""
-    wf = T.WAVEFORMS["sine"]
+    wf = theory.WAVEFORMS["sine"]
     ytop = 3.0 * wf.U / wf.u
     edges = np.unique(np.concatenate([np.linspace(0.0, ytop, n_panels + 1), [wf.U / wf.u, 2 * wf.U / wf.u]]))
     xl, wl = special.roots_legendre(order)
     a, b = edges[:-1], edges[1:]
     y = (a[:, None] + 0.5 * (b - a)[:, None] * (xl[None, :] + 1.0)).ravel()
     w = (0.5 * (b - a)[:, None] * wl[None, :]).ravel()
-    _, J, P, H = T.plate_flux_integrals(y * wf.u, wf, M=128, extra=True)
+    _, J, P, H = theory.plate_flux_integrals(y * wf.u, wf, M=128, extra=True)
     return y, w, y * P / J / wf.u, y * H / J, ytop
 
 
@@ -196,34 +196,34 @@ def pair_and_wall_factors(T_xy, T_z, N, r_p, L, e_p, g, active):
 
 
 # =============================================================================== fluxes
-def factors(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", corrections=None):
+def factors(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=theory.G_DEFAULT, psi_model="exact", corrections=None):
     """Multipliers of eqs. (13), (10), (12), (8) for the given corrections (dict Q_in, Q_pp, Q_w, Q_z)."""
     act = check_corrections(corrections)
-    fin = T.KINETIC_QIN_FACTOR if "kinetic_flux" in act else 1.0
+    fin = theory.KINETIC_QIN_FACTOR if "kinetic_flux" in act else 1.0
     if "plate_momentum" in act:
-        u = T.plate_speed(drive, a, f)
-        fin /= plate_moments(float(T.gamma_of(T_z, u)), drive, psi_model)[0]
+        u = theory.plate_speed(drive, a, f)
+        fin /= plate_moments(float(theory.gamma_of(T_z, u)), drive, psi_model)[0]
     fpp, fw = pair_and_wall_factors(float(T_xy), float(T_z), N, r_p, L, e_p, g, act)
     if "wall_momentum" in act:
         fw *= 2.0 / (1.0 + e_w)
     return {"Q_in": fin, "Q_pp": fpp, "Q_w": fw, "Q_z": fpp}
 
 
-def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", corrections=None):
-    q = T.fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "paper")
+def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=theory.G_DEFAULT, psi_model="exact", corrections=None):
+    q = theory.fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "paper")
     fa = factors(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, corrections)
     return {k: float(q[k]) * fa[k] for k in q}
 
 
-def solve(N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", corrections=None):
+def solve(N, r_p, L, e_p, e_w, drive, a, f, g=theory.G_DEFAULT, psi_model="exact", corrections=None):
     """Eqs. (4), (5) with corrected fluxes: root in (ln T_xy, ln T_z) started from the kinetic solution."""
     act = check_corrections(corrections)
     if not act:
-        return T._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "paper")
+        return theory._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "paper")
     if act == ("kinetic_flux",):
-        return T._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "kinetic")
-    r0 = T._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model,
-                        "kinetic" if "kinetic_flux" in act else "paper")
+        return theory._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, "kinetic")
+    r0 = theory._solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model,
+                             "kinetic" if "kinetic_flux" in act else "paper")
     args = (N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, act)
 
     def res(v):
@@ -234,16 +234,17 @@ def solve(N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", co
         T_xy, T_z = math.exp(sol.x[0]), math.exp(sol.x[1])
         q = fluxes(T_xy, T_z, *args)
     except (ValueError, OverflowError, ZeroDivisionError) as e:
-        raise T.TheoryError(f"corrected model: no solution found ({e})") from e
+        raise theory.TheoryError(f"corrected model: no solution found ({e})") from e
     resid = max(abs(q["Q_in"] - q["Q_pp"] - q["Q_w"]), abs(q["Q_in"] - q["Q_z"])) / q["Q_in"]
-    u = T.plate_speed(drive, a, f)
-    gm = float(T.gamma_of(T_z, u))
-    return T.TheoryResult(T_xy=T_xy, T_z=T_z, theta=T_xy / T_z, gamma=gm, psi=float(T.psi(gm, drive, psi_model)),
-                          residual=resid, converged=bool(np.isfinite(resid) and resid < 1e-9), **q)
+    u = theory.plate_speed(drive, a, f)
+    gm = float(theory.gamma_of(T_z, u))
+    return theory.TheoryResult(T_xy=T_xy, T_z=T_z, theta=T_xy / T_z, gamma=gm,
+                               psi=float(theory.psi(gm, drive, psi_model)),
+                               residual=resid, converged=bool(np.isfinite(resid) and resid < 1e-9), **q)
 
 
 # =============================================================================== ingredients
-def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_model="exact", corrections=None,
+def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=theory.G_DEFAULT, psi_model="exact", corrections=None,
                 qin_model="paper"):
     """Model collision rates [s-1] and means per collision (m = 1 kg: J, kg m s-1) at given temperatures.
 
@@ -253,9 +254,9 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_
     act = check_corrections(corrections)
     q = fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, act)
     if qin_model == "kinetic" and "kinetic_flux" not in act:
-        q["Q_in"] *= T.KINETIC_QIN_FACTOR
-    u = T.plate_speed(drive, a, f)
-    Mt, H = plate_moments(float(T.gamma_of(T_z, u)), drive, psi_model)
+        q["Q_in"] *= theory.KINETIC_QIN_FACTOR
+    u = theory.plate_speed(drive, a, f)
+    Mt, H = plate_moments(float(theory.gamma_of(T_z, u)), drive, psi_model)
     flux = math.sqrt(T_z / (2 * math.pi))                              # downward flux per unit n(0)
     # n(0) L^2 = N g / T_z (eq. 3), or N g / M from the momentum balance (plate_momentum)
     arrivals = N * g * flux / (Mt * T_z if "plate_momentum" in act else T_z)
@@ -265,7 +266,7 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=T.G_DEFAULT, psi_
     if "wall_momentum" in act:
         fw *= 2.0 / (1.0 + e_w)
     nu_wall = fw * 4.0 * N * math.sqrt(T_xy / (2 * math.pi)) / L
-    A, _, _ = T._parts(T_xy / T_z)
+    A, _, _ = theory._parts(T_xy / T_z)
     gbar = 4.0 * math.sqrt(T_z / math.pi) * float(A)                  # <|v1 - v2|>, eq. (6)
     nu_pp = fpp * 0.5 * math.pi * (2 * r_p) ** 2 * gbar * N * N * g / (2 * L * L * T_z)
     return {"nu_plate": nu_plate, "dE_plate": q["Q_in"] / nu_plate, "dp_plate": dp_plate,
@@ -280,7 +281,7 @@ def add_variants(ds, axes, dims, defaults, psi_model, corrections):
     import itertools
     shape = tuple(len(axes[k]) for k in dims)
     vnames = variant_names(corrections)
-    vd = {k: np.full((len(vnames),) + shape, np.nan) for k in T.VARIANT_NAMES}
+    vd = {k: np.full((len(vnames),) + shape, np.nan) for k in theory.VARIANT_NAMES}
     vconv = np.zeros((len(vnames),) + shape, dtype=np.int8)
     for idx in itertools.product(*(range(n) for n in shape)):
         pt = dict(defaults)
@@ -288,16 +289,16 @@ def add_variants(ds, axes, dims, defaults, psi_model, corrections):
         for iv, vn in enumerate(vnames):
             mod, cs = parse_variant(vn, corrections)
             try:
-                r = T.solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
-            except T.TheoryError:
+                r = theory.solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
+            except theory.TheoryError:
                 continue
-            for k in T.VARIANT_NAMES:
+            for k in theory.VARIANT_NAMES:
                 vd[k][(iv,) + idx] = getattr(r, k)
             vconv[(iv,) + idx] = int(r.converged)
-    for k in T.VARIANT_NAMES:
-        u, ln = T._ATTRS[k]
+    for k in theory.VARIANT_NAMES:
+        u, ln = theory._ATTRS[k]
         ds[k + "_variant"] = (["variant"] + dims, vd[k], {"units": u, "long_name": ln + " (model variant)"})
-    ds["converged_variant"] = (["variant"] + dims, vconv, {"units": "1", "long_name": T._ATTRS["converged"][1]})
+    ds["converged_variant"] = (["variant"] + dims, vconv, {"units": "1", "long_name": theory._ATTRS["converged"][1]})
     ds = ds.assign_coords(variant=np.asarray(vnames, dtype=str))
     ds.attrs["corrections"] = "; ".join(f"{k}: {v}" for k, v in CORRECTIONS.items())
     return ds

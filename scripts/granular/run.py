@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import engine as E
+from . import engine
 from . import stats
 from .params import Diagnostics, ParameterError, Physics, RunControl, lattice_sites
 
@@ -54,8 +54,8 @@ class State:
     P: np.ndarray
     I: np.ndarray
     C: np.ndarray
-    scratch: tuple = field(default_factory=E.predict_scratch)    # engine.predict's work arrays
-    acc: np.ndarray = field(default_factory=lambda: np.zeros(E.NA))    # engine.A_* (run_events' acc)
+    scratch: tuple = field(default_factory=engine.predict_scratch)    # engine.predict's work arrays
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(engine.NA))    # engine.A_* (run_events' acc)
     t_offset: float = 0.0       # simulated time removed by rebasing
 
     def arrays(self):
@@ -72,7 +72,7 @@ class State:
 
     @property
     def N(self):
-        return int(self.I[E.I_N])
+        return int(self.I[engine.I_N])
 
     @property
     def now(self):
@@ -184,22 +184,22 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     while M < N + 1:
         M *= 8
 
-    P = np.zeros(E.NP)
-    P[E.P_L], P[E.P_R], P[E.P_G] = L, r, ph.g
-    P[E.P_EP], P[E.P_EW], P[E.P_A], P[E.P_OMEGA] = ph.e_p, ph.e_w, ph.a, ph.omega
-    P[E.P_WX], P[E.P_WZ], P[E.P_ZBASE] = wx, wz, zbase
-    P[E.P_TC], P[E.P_VSTICK], P[E.P_DT] = ctrl.t_c, ctrl.v_stick, ctrl.dt_sample
-    P[E.P_ZMIN], P[E.P_DZ] = diag.z_min, diag.dz
-    P[E.P_HZLO], P[E.P_HZHI], P[E.P_HVMAX] = diag.hist_z_lo, diag.hist_z_hi, diag.hist_v_max
-    P[E.P_T0S] = 0.0
-    I = np.zeros(E.NI, dtype=np.int64)
-    I[E.I_N], I[E.I_NCX], I[E.I_NCZ], I[E.I_PERIODIC] = N, ncx, ncz, int(periodic)
-    I[E.I_DRIVE] = E.DRIVE_CODES[ph.drive if ph.a > 0 else "static"]
-    I[E.I_M] = M
-    I[E.I_NZB], I[E.I_NHB] = diag.n_zbins, diag.hist_bins
-    I[E.I_PROF], I[E.I_HIST], I[E.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
-    I[E.I_KS] = 1
-    I[E.I_PLATE_CAP] = E.MAX_PLATE_ITER
+    P = np.zeros(engine.NP)
+    P[engine.P_L], P[engine.P_R], P[engine.P_G] = L, r, ph.g
+    P[engine.P_EP], P[engine.P_EW], P[engine.P_A], P[engine.P_OMEGA] = ph.e_p, ph.e_w, ph.a, ph.omega
+    P[engine.P_WX], P[engine.P_WZ], P[engine.P_ZBASE] = wx, wz, zbase
+    P[engine.P_TC], P[engine.P_VSTICK], P[engine.P_DT] = ctrl.t_c, ctrl.v_stick, ctrl.dt_sample
+    P[engine.P_ZMIN], P[engine.P_DZ] = diag.z_min, diag.dz
+    P[engine.P_HZLO], P[engine.P_HZHI], P[engine.P_HVMAX] = diag.hist_z_lo, diag.hist_z_hi, diag.hist_v_max
+    P[engine.P_T0S] = 0.0
+    I = np.zeros(engine.NI, dtype=np.int64)
+    I[engine.I_N], I[engine.I_NCX], I[engine.I_NCZ], I[engine.I_PERIODIC] = N, ncx, ncz, int(periodic)
+    I[engine.I_DRIVE] = engine.DRIVE_CODES[ph.drive if ph.a > 0 else "static"]
+    I[engine.I_M] = M
+    I[engine.I_NZB], I[engine.I_NHB] = diag.n_zbins, diag.hist_bins
+    I[engine.I_PROF], I[engine.I_HIST], I[engine.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
+    I[engine.I_KS] = 1
+    I[engine.I_PLATE_CAP] = engine.MAX_PLATE_ITER
 
     ix = np.int32                   # indices (particles, slots, cells, kinds): half the cache footprint
     rec = particle_records(M)
@@ -220,30 +220,30 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
                ncoll=rec["ncoll"][:N], ev_t=np.full(M, np.inf),
                coll_t=rec["coll_t"], cross_t=rec["cross_t"], cross_face=rec["cross_face"],
                ev_type=rec["ev_type"], ev_partner=rec["ev_partner"], ev_pcount=rec["ev_pcount"],
-               tree=np.full(E.tree_size(M), -1, dtype=ix), tree_t=np.full(E.tree_size(M), np.inf),
+               tree=np.full(engine.tree_size(M), -1, dtype=ix), tree_t=np.full(engine.tree_size(M), np.inf),
                cell_of=rec["cell_of"][:N], cell_head=np.full(ncell, -1, dtype=ix),
                cell_next=rec["cell_next"][:N], cell_prev=rec["cell_prev"][:N],
                cell_occ=np.zeros(ncell // 64 + 1, dtype=np.uint64),
                plate_t=rec["plate_t"][:N], plate_n=rec["plate_n"][:N],
-               P=P, I=I, C=np.zeros(E.NC, dtype=np.int64))
+               P=P, I=I, C=np.zeros(engine.NC, dtype=np.int64))
     for i in range(N):
-        c = E.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
-        E.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev, st.cell_occ)
-    st.ev_t[N] = P[E.P_T0S] + I[E.I_KS] * P[E.P_DT]
-    E.predict_all(0.0, *st.predict_args())
+        c = engine.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
+        engine.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev, st.cell_occ)
+    st.ev_t[N] = P[engine.P_T0S] + I[engine.I_KS] * P[engine.P_DT]
+    engine.predict_all(0.0, *st.predict_args())
     return st
 
 
 def rebase(st: State, ph: Physics):
     """Shift all clocks back by whole plate periods (all of the elapsed time if undriven)."""
     t = st.now
-    if st.I[E.I_DRIVE] != E.DRIVE_STATIC:
+    if st.I[engine.I_DRIVE] != engine.DRIVE_STATIC:
         per = 1.0 / ph.f
         shift = math.floor(t / per) * per
     else:
         shift = math.floor(t)
     if shift > 0:
-        E.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
+        engine.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
         st.t_offset += shift
 
 
@@ -267,10 +267,10 @@ def next_evaluation(nb: int, rel: float, target: float) -> int:
 
 def set_sample_interval(st: State, dt: float):
     """Sample every dt from the last sample on (the next sample at last + dt)."""
-    last = st.P[E.P_T0S] + (st.I[E.I_KS] - 1) * st.P[E.P_DT]
-    st.P[E.P_T0S], st.P[E.P_DT], st.I[E.I_KS] = last, dt, 1
+    last = st.P[engine.P_T0S] + (st.I[engine.I_KS] - 1) * st.P[engine.P_DT]
+    st.P[engine.P_T0S], st.P[engine.P_DT], st.I[engine.I_KS] = last, dt, 1
     st.ev_t[st.N] = last + dt
-    E.tree_update(st.N, st.ev_t, st.tree, st.tree_t, st.I[E.I_M])
+    engine.tree_update(st.N, st.ev_t, st.tree, st.tree_t, st.I[engine.I_M])
 
 
 def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int, collisions: float, t: float):
@@ -286,8 +286,8 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
         return 1, nan, nan, False
-    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
-    tz = S[:, E.S_TZ]
+    txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
+    tz = S[:, engine.S_TZ]
     r = txy.mean() / tz.mean()
     x = (txy - r * tz) / tz.mean()
     err, plateau = stats.blocking_error(x)
@@ -306,11 +306,11 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
 def _buffers(st: State, n: int, S, prof, hist):
     """The sample, profile and histogram accumulators for n samples: the given ones, else zeros."""
     if S is None:
-        S = np.zeros((n, E.NS))
+        S = np.zeros((n, engine.NS))
     if prof is None:
-        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
+        prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
     if hist is None:
-        hist = np.zeros((3, int(st.I[E.I_NHB]) + 2))
+        hist = np.zeros((3, int(st.I[engine.I_NHB]) + 2))
     return S, prof, hist
 
 
@@ -318,14 +318,14 @@ def advance_samples(st: State, n: int, S=None, prof=None, hist=None):
     """Run the event loop until n more samples are taken. Returns (S, prof, hist, cpu seconds)."""
     S, prof, hist = _buffers(st, n, S, prof, hist)
     c0 = time.process_time()
-    E.run_events(n, *st.arrays(), S, st.acc, prof, hist, NO_EVENT_LIMIT)
+    engine.run_events(n, *st.arrays(), S, st.acc, prof, hist, NO_EVENT_LIMIT)
     return S, prof, hist, time.process_time() - c0
 
 
 def advance_events(st: State, n: int, max_events: int, S, prof, hist):
     """Like advance_samples, but stops after max_events events; returns (samples taken, CPU s)."""
     c0 = time.process_time()
-    k = E.run_events(n, *st.arrays(), S, st.acc, prof, hist, max_events)
+    k = engine.run_events(n, *st.arrays(), S, st.acc, prof, hist, max_events)
     return int(k), time.process_time() - c0
 
 
@@ -347,7 +347,7 @@ def warm_jit():
     The lock lives next to numba's cache (NUMBA_CACHE_DIR, else the package's __pycache__), so
     two processes starting at once compile one after the other and the second loads the cache.
     """
-    cache_dir = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.dirname(E.__file__), "__pycache__")
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.dirname(engine.__file__), "__pycache__")
     with _file_lock(os.path.join(cache_dir, "granular-jit.lock")):
         for drive, boundary in (("sine", "box"), ("triangle", "box"), ("static", "periodic")):
             if boundary == "box":
@@ -375,7 +375,7 @@ def runaway(e, factor=RUNAWAY_FACTOR):
 def _budget(S, dt):
     """Mean rate and blocking error of each energy flux from the per-interval series."""
     out = {}
-    for name, col in (("Q_in", E.S_EIN), ("Q_pp", E.S_EPP), ("Q_w", E.S_EW), ("Q_z", E.S_EZ)):
+    for name, col in (("Q_in", engine.S_EIN), ("Q_pp", engine.S_EPP), ("Q_w", engine.S_EW), ("Q_z", engine.S_EZ)):
         q = S[:, col] / dt
         out[name] = float(q.mean())
         out[name + "_err"] = stats.blocking_error(q)[0]
@@ -383,7 +383,7 @@ def _budget(S, dt):
     # later), which blocking over-estimates. Energy is booked exactly, so over the sample
     # Q_in = Q_pp + Q_w + (E_end - E_start)/t: the error of Q_in is that of Q_pp + Q_w (the energy
     # difference term is bounded and falls as 1/t).
-    out["Q_in_err"] = stats.blocking_error((S[:, E.S_EPP] + S[:, E.S_EW]) / dt)[0]
+    out["Q_in_err"] = stats.blocking_error((S[:, engine.S_EPP] + S[:, engine.S_EW]) / dt)[0]
     return out
 
 
@@ -391,12 +391,12 @@ def _fluxes(S, dt):
     """Per-flux MD measurements (whole system, m = 1) from the per-interval series: collision rates
     with their blocking errors, and per-collision means as ratios of interval sums (ratio_error)."""
     out = {}
-    for name, col in (("nu_plate", E.S_NPL), ("nu_wall", E.S_NW), ("nu_pp", E.S_NPP)):
+    for name, col in (("nu_plate", engine.S_NPL), ("nu_wall", engine.S_NW), ("nu_pp", engine.S_NPP)):
         x = S[:, col] / dt
         out[name] = float(x.mean())
         out[name + "_err"] = stats.blocking_error(x)[0]
-    for name, num, den in (("dE_plate", E.S_EIN, E.S_NPL), ("dp_plate", E.S_DPPL, E.S_NPL),
-                           ("dE_wall", E.S_EW, E.S_NW)):
+    for name, num, den in (("dE_plate", engine.S_EIN, engine.S_NPL), ("dp_plate", engine.S_DPPL, engine.S_NPL),
+                           ("dE_wall", engine.S_EW, engine.S_NW)):
         if S[:, den].sum() > 0:
             out[name], out[name + "_err"], _ = stats.ratio_error(S[:, num], S[:, den])
         else:                                       # no such collision: no per-collision mean
@@ -409,13 +409,13 @@ def run_checks(st: State, warm_C=None) -> dict:
     [m], the signed plate gap of largest |value| met at a plate event since the state was made,
     and ``n_plate_search_cap``, the sine-plate searches stopped by their iteration cap (st.C's,
     plus ``warm_C``'s when simulate has cleared C after the warm-up)."""
-    cap = int(st.C[E.C_PLATE_CAP]) + (int(warm_C[E.C_PLATE_CAP]) if warm_C is not None else 0)
-    return {"plate_snap_max": float(st.acc[E.A_SNAP]), "n_plate_search_cap": cap}
+    cap = int(st.C[engine.C_PLATE_CAP]) + (int(warm_C[engine.C_PLATE_CAP]) if warm_C is not None else 0)
+    return {"plate_snap_max": float(st.acc[engine.A_SNAP]), "n_plate_search_cap": cap}
 
 
 def _theta(S):
-    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
-    return stats.ratio_error(txy, S[:, E.S_TZ])
+    txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
+    return stats.ratio_error(txy, S[:, engine.S_TZ])
 
 
 def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
@@ -439,7 +439,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     done = 0
     cpu_warm = 0.0
     chunk = max(1, int(round(1.0 / dt)))             # rebase clocks every simulated second
-    S_warm = np.zeros((n_warm if ctrl.tau_fraction > 0 else 0, E.NS))
+    S_warm = np.zeros((n_warm if ctrl.tau_fraction > 0 else 0, engine.NS))
     C_half = None
     while done < n_warm and cpu_warm < budget:
         m = min(n_warm - done, chunk)
@@ -455,8 +455,8 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     stride, tau, t_coll, tau_ok = 1, math.nan, math.nan, False
     if S_warm.size and warmup_complete and C_half is not None:
         half = S_warm[n_warm // 2:done]
-        coll = float(2 * (st.C[E.C_PP] - C_half[E.C_PP]) + (st.C[E.C_WALL] - C_half[E.C_WALL])
-                     + (st.C[E.C_PLATE] - C_half[E.C_PLATE]))
+        coll = float(2 * (st.C[engine.C_PP] - C_half[engine.C_PP]) + (st.C[engine.C_WALL] - C_half[engine.C_WALL])
+                     + (st.C[engine.C_PLATE] - C_half[engine.C_PLATE]))
         stride, tau, t_coll, tau_ok = sampling_stride(half, dt, ctrl, diag, ph.N, coll, half.shape[0] * dt)
         if stride > 1:
             dt = stride * ctrl.dt_sample
@@ -470,7 +470,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     n_total = max(1, int(round(ctrl.t_sample / dt)))
     spb = max(1, n_total // N_BATCHES)
     nb_max = max(1, n_total // spb)
-    S_all = np.zeros((nb_max * spb, E.NS))
+    S_all = np.zeros((nb_max * spb, engine.NS))
     profs = []
     batch_sizes = []
     hist = np.zeros((3, diag.hist_bins + 2))
@@ -482,7 +482,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     c_loop = time.process_time()
     next_eval = 1
     for b in range(nb_max):
-        prof = np.zeros((int(st.I[E.I_NZB]), E.NPR))
+        prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
         # the first batch takes at least one sample, even when the warm-up used up the budget
         # (such a run is flagged: warmup_complete = 0, steady_state = 0)
         k, c = advance_budgeted(st, spb, max(budget - cpu, 0.0), S=S_all[n_done:n_done + spb], prof=prof,
@@ -505,7 +505,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             last_log = time.time()
             frac = nb / nb_max
             eta = (time.time() - wall0) * (1 - frac) / max(frac, 1e-12)
-            ncol = int(st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE])
+            ncol = int(st.C[engine.C_PP] + st.C[engine.C_WALL] + st.C[engine.C_PLATE])
             log(f"t_sim={n_done * dt:.4g} s ({100 * frac:.1f}% of t_sample), ETA {eta:.0f} s, "
                 f"theta={th:.5f}+-{th_err:.1e}, {ncol / max(cpu - cpu_warm, 1e-9):.3g} coll/s")
         if out_of_budget:
@@ -515,7 +515,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
                 and plateau and rel < ctrl.target_rel_err:     # only trust an error with a plateau
             stop_reason = "target"
             break
-        if nb >= MIN_BATCHES and runaway(S_all[:n_done, E.S_TZ] + S_all[:n_done, E.S_TX]):
+        if nb >= MIN_BATCHES and runaway(S_all[:n_done, engine.S_TZ] + S_all[:n_done, engine.S_TX]):
             stop_reason = "no_steady_state"
             log("stopping: the kinetic energy keeps growing (no steady state, e.g. no dissipation)")
             break
@@ -551,11 +551,11 @@ def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist
     done, used, m, max_ev = 0, 0.0, 1, 20_000
     while done < n and (used < cpu_left or done < at_least):
         m = max(1, min(m, n - done))
-        ev0 = int(st.C[E.C_EVENTS])
+        ev0 = int(st.C[engine.C_EVENTS])
         k, c = advance_events(st, m, max_ev, S[done:done + m], prof, hist)
         used += c
         done += k
-        ev_rate = max((int(st.C[E.C_EVENTS]) - ev0) / max(c, 1e-6), 1e3)
+        ev_rate = max((int(st.C[engine.C_EVENTS]) - ev0) / max(c, 1e-6), 1e3)
         max_ev = int(max(ev_rate * CALL_CPU_S, 1000))        # events per call ~ CALL_CPU_S
         if k > 0:
             m = int(min(CALL_CPU_S / max(c / k, 1e-9), 2 * m + 1))
@@ -565,8 +565,8 @@ def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist
 def _energy(st: State) -> float:
     """Total kinetic + potential energy now (all particles moved to the current time)."""
     t = st.now
-    E.synchronise(t, st.pos, st.vel, st.tp, st.N, st.P)
-    g = st.P[E.P_G]
+    engine.synchronise(t, st.pos, st.vel, st.tp, st.N, st.P)
+    g = st.P[engine.P_G]
     return float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
 
 
@@ -578,17 +578,17 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
     th, th_err, th_plateau = _theta(S)
     data["theta"] = th
     data["theta_err"] = th_err
-    for name, col in (("T_x_mean", E.S_TX), ("T_y_mean", E.S_TY), ("T_z_mean", E.S_TZ)):
+    for name, col in (("T_x_mean", engine.S_TX), ("T_y_mean", engine.S_TY), ("T_z_mean", engine.S_TZ)):
         data[name] = float(S[:, col].mean())
         data[name + "_err"] = stats.blocking_error(S[:, col])[0]
-    txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
+    txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
     data["T_xy_mean"] = float(txy.mean())
     data["T_xy_mean_err"] = stats.blocking_error(txy)[0]
     attrs = {}
     if diag.budget:
         data.update(_budget(S, dt))
         data.update(_fluxes(S, dt))
-        dEdt = (S[-1, E.S_ETOT] - E_start) / t_s
+        dEdt = (S[-1, engine.S_ETOT] - E_start) / t_s
         data["dEdt"] = float(dEdt)
         data["dEdt_err"] = math.nan
         residual = data["Q_in"] - data["Q_pp"] - data["Q_w"] - dEdt
@@ -605,16 +605,16 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
         ds = ds.assign_coords(z=z)
         nsb = batch_sizes[:nb].astype(float)[:, None]          # samples per batch (last may be short)
         # n(z) = counts / (samples L^2 dz), with its batch-means error
-        m, e = stats.batch_ratio(pr[:, :, E.PR_N], np.broadcast_to(nsb * ph.L ** 2 * diag.dz, pr.shape[:2]))
+        m, e = stats.batch_ratio(pr[:, :, engine.PR_N], np.broadcast_to(nsb * ph.L ** 2 * diag.dz, pr.shape[:2]))
         ds["n"] = ("z", m)
         ds["n_err"] = ("z", e)
-        for name, col, cnt in (("T_x", E.PR_VX2, E.PR_N), ("T_y", E.PR_VY2, E.PR_N),
-                               ("T_z", E.PR_VZ2, E.PR_N), ("T_x_down", E.PR_VX2D, E.PR_ND),
-                               ("T_y_down", E.PR_VY2D, E.PR_ND), ("T_z_down", E.PR_VZ2D, E.PR_ND)):
+        for name, col, cnt in (("T_x", engine.PR_VX2, engine.PR_N), ("T_y", engine.PR_VY2, engine.PR_N),
+                               ("T_z", engine.PR_VZ2, engine.PR_N), ("T_x_down", engine.PR_VX2D, engine.PR_ND),
+                               ("T_y_down", engine.PR_VY2D, engine.PR_ND), ("T_z_down", engine.PR_VZ2D, engine.PR_ND)):
             R, Re = stats.batch_ratio(pr[:, :, col], pr[:, :, cnt])
             ds[name] = ("z", R)
             ds[name + "_err"] = ("z", Re)
-        ds["counts"] = ("z", pr[:, :, E.PR_N].sum(axis=0))
+        ds["counts"] = ("z", pr[:, :, engine.PR_N].sum(axis=0))
         ds["counts"].attrs.update(units="1", long_name="particle-samples in the bin")
         attrs["sigma_max"] = float((4.0 / 3.0) * math.pi * ph.r_p ** 3 * np.nanmax(m))
     if diag.hist:
@@ -639,9 +639,9 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
         a1, e1, _ = _theta(S[:h])
         a2, e2, _ = _theta(S[h:])
         attrs["steady_theta_halves_sigma"] = float(abs(a1 - a2) / math.hypot(e1, e2)) if e1 and e2 else math.nan
-        tz1 = S[:h, E.S_TZ].mean()
-        tz2 = S[h:, E.S_TZ].mean()
-        ez = math.hypot(stats.blocking_error(S[:h, E.S_TZ])[0], stats.blocking_error(S[h:, E.S_TZ])[0])
+        tz1 = S[:h, engine.S_TZ].mean()
+        tz2 = S[h:, engine.S_TZ].mean()
+        ez = math.hypot(stats.blocking_error(S[:h, engine.S_TZ])[0], stats.blocking_error(S[h:, engine.S_TZ])[0])
         attrs["steady_Tz_halves_sigma"] = float(abs(tz1 - tz2) / ez) if ez else math.nan
         attrs["steady_state"] = bool(attrs["steady_theta_halves_sigma"] < 4 and attrs["steady_Tz_halves_sigma"] < 4
                                      and stop_reason != "no_steady_state")
@@ -652,19 +652,19 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
     attrs.update({k: v for k, v in ctrl.__dict__.items()})
     attrs.update({("diag_" + k): v for k, v in diag.__dict__.items()})
     attrs.update(
-        n_collisions=int(C[E.C_PP] + C[E.C_WALL] + C[E.C_PLATE]),
-        n_collisions_pp=int(C[E.C_PP]), n_collisions_wall=int(C[E.C_WALL]),
-        n_collisions_plate=int(C[E.C_PLATE]), n_events=int(C[E.C_EVENTS]),
-        n_cell_crossings=int(C[E.C_CELL]), n_invalid_events=int(C[E.C_INVALID]),
-        n_guard=int(C[E.C_GUARD_TC] + C[E.C_GUARD_STICK]), n_guard_tc=int(C[E.C_GUARD_TC]),
-        n_guard_stick=int(C[E.C_GUARD_STICK]), n_plate_fix=int(C[E.C_PLATE_FIX]),
-        plate_iterations=int(C[E.C_PLATE_ITER]), n_samples=int(S.shape[0]),
+        n_collisions=int(C[engine.C_PP] + C[engine.C_WALL] + C[engine.C_PLATE]),
+        n_collisions_pp=int(C[engine.C_PP]), n_collisions_wall=int(C[engine.C_WALL]),
+        n_collisions_plate=int(C[engine.C_PLATE]), n_events=int(C[engine.C_EVENTS]),
+        n_cell_crossings=int(C[engine.C_CELL]), n_invalid_events=int(C[engine.C_INVALID]),
+        n_guard=int(C[engine.C_GUARD_TC] + C[engine.C_GUARD_STICK]), n_guard_tc=int(C[engine.C_GUARD_TC]),
+        n_guard_stick=int(C[engine.C_GUARD_STICK]), n_plate_fix=int(C[engine.C_PLATE_FIX]),
+        plate_iterations=int(C[engine.C_PLATE_ITER]), n_samples=int(S.shape[0]),
         **run_checks(st, warm_C),                  # over warm-up and sampling
-        n_collisions_warmup=int(warm_C[E.C_PP] + warm_C[E.C_WALL] + warm_C[E.C_PLATE]),
-        n_guard_warmup=int(warm_C[E.C_GUARD_TC] + warm_C[E.C_GUARD_STICK]),
+        n_collisions_warmup=int(warm_C[engine.C_PP] + warm_C[engine.C_WALL] + warm_C[engine.C_PLATE]),
+        n_guard_warmup=int(warm_C[engine.C_GUARD_TC] + warm_C[engine.C_GUARD_STICK]),
         sim_time_s=float(t_s), wall_time_s=float(wall), cpu_time_s=float(cpu),
         stop_reason=stop_reason, theta_err_plateau=bool(th_plateau),
-        cells=f"{int(st.I[E.I_NCX])}x{int(st.I[E.I_NCX])}x{int(st.I[E.I_NCZ])}",
+        cells=f"{int(st.I[engine.I_NCX])}x{int(st.I[engine.I_NCX])}x{int(st.I[engine.I_NCZ])}",
     )
     attrs.update(provenance())
     ds.attrs = attrs

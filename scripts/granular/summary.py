@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from . import checks as CK
+from . import checks
 from .params import GRID_AXES, UNITS
 
 PHYS = GRID_AXES
@@ -105,20 +105,20 @@ def _level_text(level, rel_tol) -> str:
     """A three-level verdict (granular.checks.verdict) as report text."""
     if level is None:
         return "n/a"
-    if level == CK.WITHIN_ACCURACY:
+    if level == checks.WITHIN_ACCURACY:
         return f"**agrees within the model's accuracy of {100 * rel_tol:g} %, but the deviation is significant**"
     return f"**{level}**"
 
 
 def _short(level) -> str:
-    return {CK.AGREE: "yes", CK.WITHIN_ACCURACY: "within tol., significant", CK.DISAGREE: "no"}[level]
+    return {checks.AGREE: "yes", checks.WITHIN_ACCURACY: "within tol., significant", checks.DISAGREE: "no"}[level]
 
 
 def _claim(levels, rel_tol) -> str:
     """Verdict of a claim over several values: the worst point's level, and how many of each."""
     levels = list(levels)
-    worst = CK.combine_verdicts(levels)
-    counts = ", ".join(f"{sum(v == k for v in levels)} {k}" for k in CK.LEVELS if any(v == k for v in levels))
+    worst = checks.combine_verdicts(levels)
+    counts = ", ".join(f"{sum(v == k for v in levels)} {k}" for k in checks.LEVELS if any(v == k for v in levels))
     return f"{counts}: {_level_text(worst, rel_tol)}"
 
 
@@ -217,7 +217,8 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
               "|---|---|---|---|---|---|"]
         L += [f"| {p} | {a:.2f} | {b:.3%} | {c:.4f} ± {e_:.4f} | {v:.3%} | {z:.3g} |" for p, a, b, c, e_, v, z in rows]
         # significance: the median |T_x - T_y|/sigma (0.67 for pure noise); size: the mean relative difference
-        xy = [CK.AGREE if r[1] <= n_sigma else (CK.WITHIN_ACCURACY if r[2] <= rel_tol else CK.DISAGREE) for r in rows]
+        xy = [checks.AGREE if r[1] <= n_sigma else (checks.WITHIN_ACCURACY if r[2] <= rel_tol else checks.DISAGREE)
+              for r in rows]
         tz_ok = all(r[3] + n_sigma * r[4] < 1 for r in rows)
         L += ["", f"- Paper: T_x(z) and T_y(z) practically coincide. Ours: see columns 2–3: {_claim(xy, rel_tol)}",
               f"- Paper: T_z is significantly larger than T_x, T_y. Ours: θ < 1 by more than {n_sigma:g}σ in every panel: "
@@ -247,8 +248,8 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
             k = float(d[f"kurtosis_{c}"])
             kurts.append(k)
             if math.isfinite(T):
-                w_lv.append(CK.verdict(w2, w2e, T, rel_tol, n_sigma)["level"])
-            kv = CK.verdict(k, k_se, 3.0, rel_tol, n_sigma) if math.isfinite(k_se) else None
+                w_lv.append(checks.verdict(w2, w2e, T, rel_tol, n_sigma)["level"])
+            kv = checks.verdict(k, k_se, 3.0, rel_tol, n_sigma) if math.isfinite(k_se) else None
             k_lv += [kv["level"]] if kv else []
             L += [f"| v_{c} | {w2:.4g} ± {w2e:.2g} | {T:.4g} | {w2 / T:.3f} | {k:.3f} ± {k_se:.2g} | "
                   f"{kv['sigma'] if kv else math.nan:+.1f} |"]
@@ -266,14 +267,14 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
         levels, dev_by = [], {}
         for _, r in sub.sort_values(["N", "e_p"]).iterrows():
             t11 = th11.get(r["e_p"], r["theory_theta"])
-            v = CK.verdict(r["theta"], r["theta_err"], t11, rel_tol, n_sigma)
+            v = checks.verdict(r["theta"], r["theta_err"], t11, rel_tol, n_sigma)
             levels.append(v["level"])
             dev_by[(int(r["N"]), r["e_p"])] = (r["theta"] - t11, r["theta_err"], t11)
             L += [f"| {r['N']} | {r['e_p']:g} | {r['f']:g} | {r['theta']:.4f} ± {r['theta_err']:.4f} | {t11:.4f} | "
                   f"{v['sigma']:.1f} | {v['rel']:+.2%} | {_short(v['level'])} |"]
         L += ["", f"- Paper: MD agrees excellently with eq. (11). Ours: {_claim(levels, rel_tol)}"]
         if "corr_theta" in sub:
-            cl = [CK.verdict(r["theta"], r["theta_err"], r["corr_theta"], rel_tol, n_sigma)["level"]
+            cl = [checks.verdict(r["theta"], r["theta_err"], r["corr_theta"], rel_tol, n_sigma)["level"]
                   for _, r in sub.iterrows()]
             L += [f"- Not in the paper: the corrected model (derived corrections, `scripts/granular/MODEL.md`) "
                   f"against the same points, θ MD − θ corrected: {sub['rel_dev_corr_theta'].min():+.2%} … "
@@ -283,8 +284,8 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
         if len(Ns) >= 2:
             n1, n2 = Ns[0], Ns[-1]
             eps = sorted({k[1] for k in dev_by if (n1, k[1]) in dev_by and (n2, k[1]) in dev_by})
-            nd = [CK.difference_verdict(dev_by[(n1, e)][0], dev_by[(n1, e)][1], dev_by[(n2, e)][0], dev_by[(n2, e)][1],
-                                        dev_by[(n1, e)][2], rel_tol, n_sigma) for e in eps]
+            nd = [checks.difference_verdict(dev_by[(n1, e)][0], dev_by[(n1, e)][1], dev_by[(n2, e)][0],
+                                            dev_by[(n2, e)][1], dev_by[(n1, e)][2], rel_tol, n_sigma) for e in eps]
             if nd:
                 L += [f"- Paper: … independently of N. Ours: (MD − eq. 11) at N = {n2} minus at N = {n1}, per e_p: "
                       + ", ".join(f"{e:g}: {v['rel']:+.2%} ({v['sigma']:+.1f}σ)" for e, v in zip(eps, nd))
@@ -297,11 +298,11 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
             ok = np.isfinite(sig) & np.isfinite(dev) & np.isfinite(err) & (err > 0)
             if ok.sum() >= 3:
                 icpt, icpt_e, slope, slope_e, chi2 = weighted_line(sig[ok], dev[ok], err[ok])
-                v = CK.verdict(icpt, icpt_e, 0.0, math.inf, n_sigma)
+                v = checks.verdict(icpt, icpt_e, 0.0, math.inf, n_sigma)
                 size = icpt / t_in
-                level = v["level"] if v["level"] == CK.AGREE else (CK.WITHIN_ACCURACY if abs(size) <= rel_tol
-                                                                   else CK.DISAGREE)
-                finding = ("" if level == CK.AGREE else
+                level = v["level"] if v["level"] == checks.AGREE else (checks.WITHIN_ACCURACY if abs(size) <= rel_tol
+                                                                       else checks.DISAGREE)
+                finding = ("" if level == checks.AGREE else
                            f" The deviation does not vanish at σ → 0: {icpt:+.4f} ± {icpt_e:.4f} "
                            f"({v['sigma']:+.1f}σ, {size:+.2%} of θ_eq11).")
                 L += [f"- Paper (inset): the remaining deviations are finite-size (density) effects, i.e. vanish as σ → 0. "
@@ -325,8 +326,8 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
               "|---|---|---|---|---|---|---|---|---|"]
         levels = []
         for _, r in sub.sort_values("N").iterrows():
-            vx = CK.verdict(r["T_xy"], r["T_xy_err"], r["theory_T_xy"], rel_tol, n_sigma)
-            vz = CK.verdict(r["T_z"], r["T_z_err"], r["theory_T_z"], rel_tol, n_sigma)
+            vx = checks.verdict(r["T_xy"], r["T_xy_err"], r["theory_T_xy"], rel_tol, n_sigma)
+            vz = checks.verdict(r["T_z"], r["T_z_err"], r["theory_T_z"], rel_tol, n_sigma)
             levels += [vx["level"], vz["level"]]
             L += [f"| {r['N']} | {r['T_xy']:.4g} ± {r['T_xy_err']:.2g} | {r['theory_T_xy']:.4g} | {vx['rel']:+.1%} | "
                   f"{vx['sigma']:+.1f} | {r['T_z']:.4g} ± {r['T_z_err']:.2g} | {r['theory_T_z']:.4g} | {vz['rel']:+.1%} | "
@@ -344,8 +345,8 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
                   "(MD − model)/σ |", "|---|---|---|---|---|---|---|---|---|"]
             big_lv, all_lv = [], []
             for _, r in sub.sort_values("N").iterrows():
-                vx = CK.verdict(r["T_xy"], r["T_xy_err"], r["corr_T_xy"], rel_tol, n_sigma)
-                vz = CK.verdict(r["T_z"], r["T_z_err"], r["corr_T_z"], rel_tol, n_sigma)
+                vx = checks.verdict(r["T_xy"], r["T_xy_err"], r["corr_T_xy"], rel_tol, n_sigma)
+                vz = checks.verdict(r["T_z"], r["T_z_err"], r["corr_T_z"], rel_tol, n_sigma)
                 all_lv += [vx["level"], vz["level"]]
                 if r["N"] >= N_DILUTE_FIG4:
                     big_lv += [vx["level"], vz["level"]]

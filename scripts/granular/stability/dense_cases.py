@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks as checking
 from .common import nan_max, short
 from .probes import (
     OVERLAP_TOL,
@@ -163,16 +163,16 @@ def case_collapse_hcs(level, e_p):
     book = nan_max(A["book"], B["book"], Z["book"])
     mom = nan_max(A["mom"], B["mom"], Z["mom"])          # the guard-off replicas too
     checks = [
-        CK.check("elastic collision rate / Enskog-CS - 1", a["rate_ratio"] - 1, 0.03),
-        CK.check("onset loss per collision / (1 - e_p^2) T - 1, in sigma", onset_dev, 4.0),
-        CK.check("KE + lost - KE0 over KE0, every replica", book, 1e-12, op="<=", kind="bookkeeping"),
-        CK.check("momentum / sqrt(N T0), every replica", mom, 1e-10, op="<=", kind="bookkeeping"),
-        CK.check("replicas with an overlap or a non-finite state", int(not (A["ok"] and B["ok"] and Z["ok"])), 0,
-                 op="<=", unit="count", kind="bookkeeping"),
-        CK.check("loss per collision, t_c/10 vs t_c, in sigma", dl, 4.0),
-        CK.check("loss per collision, guard off (t_c = 0) vs t_c, in sigma", dz, 0, op="info"),
-        CK.check("TC guard actions (t_c = 1e-7, all replicas)", A["guards"], 0, op="info", unit="count"),
-        CK.check("plate_fix", a["counts"]["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+        checking.check("elastic collision rate / Enskog-CS - 1", a["rate_ratio"] - 1, 0.03),
+        checking.check("onset loss per collision / (1 - e_p^2) T - 1, in sigma", onset_dev, 4.0),
+        checking.check("KE + lost - KE0 over KE0, every replica", book, 1e-12, op="<=", kind="bookkeeping"),
+        checking.check("momentum / sqrt(N T0), every replica", mom, 1e-10, op="<=", kind="bookkeeping"),
+        checking.check("replicas with an overlap or a non-finite state", int(not (A["ok"] and B["ok"] and Z["ok"])), 0,
+                       op="<=", unit="count", kind="bookkeeping"),
+        checking.check("loss per collision, t_c/10 vs t_c, in sigma", dl, 4.0),
+        checking.check("loss per collision, guard off (t_c = 0) vs t_c, in sigma", dz, 0, op="info"),
+        checking.check("TC guard actions (t_c = 1e-7, all replicas)", A["guards"], 0, op="info", unit="count"),
+        checking.check("plate_fix", a["counts"]["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
     ]
     rec.outcome = (f"N={N}, phi=0.2: elastic collision rate / Enskog-CS = {a['rate_ratio']:.4f}; onset loss per "
                    f"collision / (1-e^2)T = {a['onset_ratio']:.4f}+-{a['onset_err']:.4f}; Haff time over 2 t0 / "
@@ -198,16 +198,18 @@ def case_collapse_hcs(level, e_p):
 
 def collapse_bed_checks(m):
     """The expectation of collapse_bed from its measured numbers (``m``: the case's metrics)."""
-    return [CK.check("runs not ending at t_sample (stop_reason, t_c and t_c/10)", m["n_not_t_sample"], 0, op="<=",
-                     unit="count"),
-            CK.check("non-finite outputs (both runs)", m["n_nonfinite"], 0, op="<=", unit="count", kind="bookkeeping"),
-            CK.check("budget residual (Q_in - Q_pp - Q_w - dE/dt)/Q_in, worse run", m["budget_residual_rel"], 1e-10,
-                     op="<=", kind="bookkeeping"),
-            CK.check("plate_fix (both runs)", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
-            CK.check("local solid fraction sigma_max (dense bed)", m["sigma_max"], 0.15, op=">="),
-            CK.check("theta(t_c/10) - theta(t_c), in combined sigma", m["theta_change_sigma"], 4.0),
-            CK.check("TC guard actions per pair collision, t_c = 1e-7", m["guard_fraction_1e-7"], 0, op="info"),
-            CK.check("TC guard actions per pair collision, t_c = 1e-8", m["guard_fraction_1e-8"], 0, op="info")]
+    return [checking.check("runs not ending at t_sample (stop_reason, t_c and t_c/10)", m["n_not_t_sample"], 0, op="<=",
+                           unit="count"),
+            checking.check("non-finite outputs (both runs)", m["n_nonfinite"], 0, op="<=", unit="count",
+                           kind="bookkeeping"),
+            checking.check("budget residual (Q_in - Q_pp - Q_w - dE/dt)/Q_in, worse run", m["budget_residual_rel"],
+                           1e-10,
+                           op="<=", kind="bookkeeping"),
+            checking.check("plate_fix (both runs)", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+            checking.check("local solid fraction sigma_max (dense bed)", m["sigma_max"], 0.15, op=">="),
+            checking.check("theta(t_c/10) - theta(t_c), in combined sigma", m["theta_change_sigma"], 4.0),
+            checking.check("TC guard actions per pair collision, t_c = 1e-7", m["guard_fraction_1e-7"], 0, op="info"),
+            checking.check("TC guard actions per pair collision, t_c = 1e-8", m["guard_fraction_1e-8"], 0, op="info")]
 
 
 def case_collapse_bed(level, e_p):
@@ -282,19 +284,20 @@ def case_weak_shaking(level):
                    f"theta {float(ds.theta):.3g}" + ("" if fin else f"; NON-FINITE {bad}"))
     # no CPU-time threshold (machine-dependent): the budget's effect is that the run stops early with
     # stop_reason max_cpu_s; the CPU used is reported
-    rec.judge([CK.check("stopped by the CPU budget before t_sample (stop_reason max_cpu_s)",
-                        int(A["stop_reason"] == "max_cpu_s" and A["sim_time_s"] < ctrl.t_sample), 1, op=">=",
-                        unit="count"),
-               CK.check("guard actions", A["n_guard"], 1, op=">=", unit="count"),
-               CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("direct run: overlap or non-finite states", int(not wc.ok()), 0, op="<=", unit="count",
-                        kind="bookkeeping"),
-               CK.check("plate_fix (run + direct run)", A["n_plate_fix"] + cnt["n_plate_fix"], 0, op="<=", unit="count",
-                        kind="bookkeeping"),
-               CK.check("event rate [1/s simulated]", rate, 0, op="info"),
-               CK.check("sampling CPU / max_cpu_s", A["cpu_time_s"] / cpu, 0, op="info"),
-               CK.check("budget residual (a small difference of large plate gains and losses)",
-                        A["budget_residual_rel"], 0, op="info")],
+    rec.judge([checking.check("stopped by the CPU budget before t_sample (stop_reason max_cpu_s)",
+                              int(A["stop_reason"] == "max_cpu_s" and A["sim_time_s"] < ctrl.t_sample), 1, op=">=",
+                              unit="count"),
+               checking.check("guard actions", A["n_guard"], 1, op=">=", unit="count"),
+               checking.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("direct run: overlap or non-finite states", int(not wc.ok()), 0, op="<=", unit="count",
+                              kind="bookkeeping"),
+               checking.check("plate_fix (run + direct run)", A["n_plate_fix"] + cnt["n_plate_fix"], 0, op="<=",
+                              unit="count",
+                              kind="bookkeeping"),
+               checking.check("event rate [1/s simulated]", rate, 0, op="info"),
+               checking.check("sampling CPU / max_cpu_s", A["cpu_time_s"] / cpu, 0, op="info"),
+               checking.check("budget residual (a small difference of large plate gains and losses)",
+                              A["budget_residual_rel"], 0, op="info")],
               f"Gamma = {ph.Gamma:.2f} < 1, dense bed (N=200, e_p = e_w = 0.5), t_warmup = 0")
     rec.conservation = f"budget residual {short(A['budget_residual_rel'])}"
     rec.overlap = "direct run: " + wc.text()
@@ -329,10 +332,10 @@ def case_weak_shaking_warmup_budget(level):
     set_guards(rec, A["n_guard_tc"], A["n_guard_stick"], A["n_plate_fix"])
     # no CPU-time threshold: a warm-up that ignored the budget would finish its 2 s (this bed needs
     # ~1e8 events per simulated second), so "not warmed up" is what shows the budget acting
-    rec.judge([CK.check("stop_reason max_cpu_s", int(A["stop_reason"] == "max_cpu_s"), 1, op=">=", unit="count"),
-               CK.check("warm-up cut short (warmup_complete)", A["warmup_complete"], 0, op="<=", unit="count"),
-               CK.check("flagged not steady", A["steady_state"], 0, op="<=", unit="count"),
-               CK.check(f"event-loop CPU / max_cpu_s (calls of ~{CALL_CPU_S:g} s)", loop / cpu, 0, op="info")],
+    rec.judge([checking.check("stop_reason max_cpu_s", int(A["stop_reason"] == "max_cpu_s"), 1, op=">=", unit="count"),
+               checking.check("warm-up cut short (warmup_complete)", A["warmup_complete"], 0, op="<=", unit="count"),
+               checking.check("flagged not steady", A["steady_state"], 0, op="<=", unit="count"),
+               checking.check(f"event-loop CPU / max_cpu_s (calls of ~{CALL_CPU_S:g} s)", loop / cpu, 0, op="info")],
               f"Gamma < 1 dense bed, t_warmup = {ctrl.t_warmup:g} s, max_cpu_s = {cpu:g}: the budget bounds the warm-up")
     rec.guards += f"; warm-up guards {A['n_guard_warmup']}"
     rec.n_events = A["n_events"]
@@ -343,20 +346,23 @@ def case_weak_shaking_warmup_budget(level):
 
 def column_1d_checks(m):
     """The expectation of column_1d from its measured numbers (the case's metrics)."""
-    return [CK.check("N = 10: min pair gap / 2 r_p", m["min_pair_gap"], -OVERLAP_TOL, op=">=", kind="bookkeeping"),
-            CK.check("N = 10: min wall gap / r_p (centres inside the walls)", m["min_wall_gap"], -OVERLAP_TOL, op=">=",
-                     kind="bookkeeping"),
-            CK.check("N = 10: min centre height above r_p + plate [m]", m["min_plate_gap"], -PLATE_TOL, op=">=",
-                     unit="m", kind="bookkeeping"),
-            CK.check("N = 10: non-finite states or samples", int(not m["state_finite"]), 0, op="<=", unit="count",
-                     kind="bookkeeping"),
-            CK.check("N = 10: plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
-            CK.check("N = 10: TC guard actions (1D inelastic collapse: the guard must act)", m["guard_tc"], 1, op=">=",
-                     unit="count"),
-            CK.check("N = 1 elastic: max |T_xy/T_xy0 - 1|", m["kxy_dev"], 1e-12, op="<="),
-            CK.check("N = 1 elastic: wall hits - analytic", m["n_wall_1"] - m["n_wall_1_analytic"], 1, unit="count"),
-            CK.check("N = 1 elastic: states with an overlap or outside the walls", int(not m["ok_1"]), 0, op="<=",
-                     unit="count", kind="bookkeeping")]
+    return [checking.check("N = 10: min pair gap / 2 r_p", m["min_pair_gap"], -OVERLAP_TOL, op=">=",
+                           kind="bookkeeping"),
+            checking.check("N = 10: min wall gap / r_p (centres inside the walls)", m["min_wall_gap"], -OVERLAP_TOL,
+                           op=">=", kind="bookkeeping"),
+            checking.check("N = 10: min centre height above r_p + plate [m]", m["min_plate_gap"], -PLATE_TOL, op=">=",
+                           unit="m", kind="bookkeeping"),
+            checking.check("N = 10: non-finite states or samples", int(not m["state_finite"]), 0, op="<=", unit="count",
+                           kind="bookkeeping"),
+            checking.check("N = 10: plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+            checking.check("N = 10: TC guard actions (1D inelastic collapse: the guard must act)", m["guard_tc"], 1,
+                           op=">=",
+                           unit="count"),
+            checking.check("N = 1 elastic: max |T_xy/T_xy0 - 1|", m["kxy_dev"], 1e-12, op="<="),
+            checking.check("N = 1 elastic: wall hits - analytic", m["n_wall_1"] - m["n_wall_1_analytic"], 1,
+                           unit="count"),
+            checking.check("N = 1 elastic: states with an overlap or outside the walls", int(not m["ok_1"]), 0, op="<=",
+                           unit="count", kind="bookkeeping")]
 
 
 def case_column_1d(level):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks as checking
 from .common import short
 from .probes import (
     OVERLAP_TOL,
@@ -27,17 +27,18 @@ from .record import Record
 def no_dissipation_checks(m):
     """The expectation of no_dissipation from its measured numbers (the case's metrics)."""
     from ..run import RUNAWAY_FACTOR
-    return [CK.check(f"stopped as no_steady_state before t_sample (kinetic energy up > {RUNAWAY_FACTOR:g}x, "
-                     "quarters rising)", int(m["stop_reason"] == "no_steady_state" and m["sim_time_s"] < m["t_sample"]),
-                     1, op=">=", unit="count"),
-            CK.check("flagged steady_state", int(bool(m["steady_state"])), 0, op="<=", unit="count"),
+    return [checking.check(f"stopped as no_steady_state before t_sample (kinetic energy up > {RUNAWAY_FACTOR:g}x, "
+                           "quarters rising)",
+                           int(m["stop_reason"] == "no_steady_state" and m["sim_time_s"] < m["t_sample"]),
+                           1, op=">=", unit="count"),
+            checking.check("flagged steady_state", int(bool(m["steady_state"])), 0, op="<=", unit="count"),
             # a steady 20-sphere gas fluctuates by ~sqrt(2/3N) = 0.2 of its energy: 0.5 is well above that
-            CK.check("energy gained over the sample / mean energy", m["energy_gain_rel"], 0.5, op=">="),
-            CK.check("|Q_pp| + |Q_w| [W] (nothing dissipates)", m["Q_dissipated"], 0.0, op="<=", unit="W",
-                     kind="bookkeeping"),
-            CK.check("budget residual (all input goes into dE/dt)", m["budget_residual_rel"], 1e-10,
-                     kind="bookkeeping"),
-            CK.check("plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
+            checking.check("energy gained over the sample / mean energy", m["energy_gain_rel"], 0.5, op=">="),
+            checking.check("|Q_pp| + |Q_w| [W] (nothing dissipates)", m["Q_dissipated"], 0.0, op="<=", unit="W",
+                           kind="bookkeeping"),
+            checking.check("budget residual (all input goes into dE/dt)", m["budget_residual_rel"], 1e-10,
+                           kind="bookkeeping"),
+            checking.check("plate_fix", m["plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
 
 
 def case_no_dissipation(level):
@@ -75,8 +76,8 @@ def gain_checks(ratio, rel_err, full=True):
     """The plate's energy input against 2 a^2 w^2 psi within 4 sigma, and (full level) a sigma small
     enough that a 5 % error in the input reads >= 5 sigma (quick runs: reported only)."""
     dev = (ratio - 1.0) / rel_err if rel_err > 0 else math.inf
-    return [CK.check("gain per plate hit / (2 a^2 w^2 psi(gamma)) - 1, in sigma", dev, 4.0),
-            CK.check("standard error of that gain ratio", rel_err, GAIN_REL_ERR, op="<=" if full else "info")]
+    return [checking.check("gain per plate hit / (2 a^2 w^2 psi(gamma)) - 1, in sigma", dev, 4.0),
+            checking.check("standard error of that gain ratio", rel_err, GAIN_REL_ERR, op="<=" if full else "info")]
 
 
 def _flight_height(T_z, ph):
@@ -104,7 +105,7 @@ def case_strong_shaking(level, f):
     error of a 150 s half was 2.7 times too small (8.5 against a spread of 23 m2/s2 between half
     means), so the halves test failed for want of statistics: hence a 300 s warm-up. The sample
     length is set by the gain check (see below)."""
-    from .. import theory as T
+    from .. import theory
     from ..params import Diagnostics, Physics, RunControl
     ph = Physics(N=20, e_p=0.9, e_w=1.0, f=f, a=1e-3)
     if level != "full":
@@ -118,28 +119,28 @@ def case_strong_shaking(level, f):
     ds, c = timed_simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
     fin, bad = finite_outputs(ds)
-    u = T.plate_speed("sine", ph.a, ph.f)
+    u = theory.plate_speed("sine", ph.a, ph.f)
     gam = math.sqrt(2 * float(ds.T_z_mean)) / u
     n_pl = A["n_collisions_plate"]
     gain = float(ds.Q_in) * A["sim_time_s"] / n_pl
-    ref = 2 * ph.a ** 2 * ph.omega ** 2 * float(T.psi_sine(gam))
+    ref = 2 * ph.a ** 2 * ph.omega ** 2 * float(theory.psi_sine(gam))
     # per-collision gain 2 V_b^2 + 2 V_b c (c = impact speed): the noise is that of 2 V_b c,
     # var = 4 <V_b^2> <c^2> = 4 (a^2 w^2 / 2)(2 T_z) = 4 a^2 w^2 T_z (flux-weighted <c^2> = 2 T_z)
     rel_err = math.sqrt(4 * ph.a ** 2 * ph.omega ** 2 * float(ds.T_z_mean)) / ref / math.sqrt(n_pl)
     dev = (gain / ref - 1) / rel_err
-    sol = T.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
+    sol = theory.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
     rec = Record(case=f"strong_shaking_G{ph.Gamma:.0f}", group="engine")
     it_per = A["plate_iterations"] / max(n_pl, 1)
     rec.outcome = (f"T_z = {float(ds.T_z_mean):.3g} m2/s2 (gamma {gam:.2f}), theta {float(ds.theta):.4f}+-"
                    f"{float(ds.theta_err):.4f} (model {sol.theta:.4f}); gain per plate hit / (2a^2w^2 psi) = "
                    f"{gain / ref:.4f} ({dev:+.2f} sigma); {it_per:.2f} safe steps per plate hit; stop "
                    f"{A['stop_reason']}, steady {bool(A['steady_state'])}" + ("" if fin else f"; NON-FINITE {bad}"))
-    checks = [CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
-              CK.check("steady (theta and T_z halves within 4 sigma)", int(bool(A["steady_state"])), 1, op=">=",
-                       unit="count"),
-              CK.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
-              CK.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
-              CK.check("safe steps per sine-plate prediction", it_per, 30, op="<="),
+    checks = [checking.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+              checking.check("steady (theta and T_z halves within 4 sigma)", int(bool(A["steady_state"])), 1, op=">=",
+                             unit="count"),
+              checking.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
+              checking.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+              checking.check("safe steps per sine-plate prediction", it_per, 30, op="<="),
               *gain_checks(gain / ref, rel_err, level == "full")]
     checks += _plate_run_checks(A, ph, z_top=_flight_height(float(ds.T_z_mean), ph))
     rec.judge(checks, f"Gamma = {ph.Gamma:.0f}")
@@ -187,13 +188,13 @@ def case_grazing_hf(level):
     snap, n_cap = engine_plate_health(st)
     # positions: the bed is a few mm high; the clock is rebased every 200 samples (10 periods)
     scale = max(float(np.max(st.pos[:, 2])), ph.a * ph.omega * (block + 2000) / 20 * per)
-    rec.judge([CK.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=",
-                        kind="bookkeeping"),
-               CK.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
-               CK.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("safe steps per plate hit", it_per, 100, op="<="),
-               CK.check("plate hits", cnt["n_plate"], 101, op=">=", unit="count"),
+    rec.judge([checking.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=",
+                              kind="bookkeeping"),
+               checking.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               checking.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("safe steps per plate hit", it_per, 100, op="<="),
+               checking.check("plate hits", cnt["n_plate"], 101, op=">=", unit="count"),
                *plate_contact_checks("plate contacts", snap, n_cap, scale)],
               f"f = 2 kHz, a = 20 um (Gamma = {ph.Gamma:.0f}), N = 100, e_p = e_w = 0.5, sampled 20 times per period")
     rec.overlap = wc.text()
@@ -207,7 +208,7 @@ def case_grazing_hf(level):
 def case_walls_ew0(level):
     """e_w = 0: the wall kills the normal velocity. Q_w must equal the dilute-gas eq. (12) at the
     measured T_xy only approximately (model), but the bookkeeping must close exactly."""
-    from .. import theory as T
+    from .. import theory
     from ..params import Diagnostics, Physics, RunControl
     ph = Physics(N=20, e_p=0.9, e_w=0.0)
     tw, ts = (10.0, 300.0) if level == "full" else (2.0, 10.0)
@@ -215,14 +216,14 @@ def case_walls_ew0(level):
     ds, c = timed_simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
     fin, bad = finite_outputs(ds)
-    qw_model = float(T.Q_w(float(ds.T_xy_mean), ph.N, ph.L, 0.0))
+    qw_model = float(theory.Q_w(float(ds.T_xy_mean), ph.N, ph.L, 0.0))
     qw = float(ds.Q_w)
     # horizontal energy balance (exact in a steady state): pair collisions move Q_z - Q_pp into the
     # horizontal directions, the walls remove Q_w (plate and gravity act on v_z only)
     xy = float(ds.Q_z) - float(ds.Q_pp) - qw
     xy_err = math.sqrt(float(ds.Q_z_err) ** 2 + float(ds.Q_pp_err) ** 2 + float(ds.Q_w_err) ** 2)
     xy_dev = xy / xy_err if xy_err > 0 else math.inf
-    sol = T.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
+    sol = theory.solve(ph.N, ph.r_p, ph.L, ph.e_p, ph.e_w, "sine", ph.a, ph.f)
     rec = Record(case="walls_ew0", group="engine")
     rec.outcome = (f"theta {float(ds.theta):.4f}+-{float(ds.theta_err):.4f} (model {sol.theta:.4f}); Q_z - Q_pp - Q_w = "
                    f"{xy:+.3g} W ({xy_dev:+.2f} sigma); Q_w {qw:.3g} W = {qw / qw_model:.2f} x eq. (12) at the measured "
@@ -230,15 +231,16 @@ def case_walls_ew0(level):
                    + ("" if fin else f"; NON-FINITE {bad}"))
     # Q_z - Q_pp = Q_w is an accounting identity of a steady state: bookkeeping, not a physics pass;
     # the physics (theta and Q_w against the dilute model) is reported
-    rec.judge([CK.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("steady, stop_reason t_sample (no particle trapped at a wall)",
-                        int(bool(A["steady_state"]) and A["stop_reason"] == "t_sample"), 1, op=">=", unit="count"),
-               CK.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
-               CK.check("Q_w > 0 [W]", qw, 0.0, op=">=", kind="bookkeeping"),
-               CK.check("horizontal balance (Q_z - Q_pp - Q_w)/sigma", xy_dev, 4.0, kind="bookkeeping"),
-               CK.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("theta / dilute model", float(ds.theta) / sol.theta, 1.0, op="info"),
-               CK.check("Q_w / eq. (12) at the measured T_xy", qw / qw_model, 1.0, op="info")],
+    rec.judge([checking.check("outputs non-finite", len(bad), 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("steady, stop_reason t_sample (no particle trapped at a wall)",
+                              int(bool(A["steady_state"]) and A["stop_reason"] == "t_sample"), 1, op=">=",
+                              unit="count"),
+               checking.check("budget residual", A["budget_residual_rel"], 1e-10, kind="bookkeeping"),
+               checking.check("Q_w > 0 [W]", qw, 0.0, op=">=", kind="bookkeeping"),
+               checking.check("horizontal balance (Q_z - Q_pp - Q_w)/sigma", xy_dev, 4.0, kind="bookkeeping"),
+               checking.check("plate_fix", A["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("theta / dilute model", float(ds.theta) / sol.theta, 1.0, op="info"),
+               checking.check("Q_w / eq. (12) at the measured T_xy", qw / qw_model, 1.0, op="info")],
               "e_w = 0 (bookkeeping only; the model's accuracy here is reported)")
     rec.conservation = (f"budget residual {short(A['budget_residual_rel'])}, Q_in vs Q_pp + Q_w "
                         f"{A['budget_imbalance_sigma']:+.2f} sigma, xy balance {xy_dev:+.2f} sigma")

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks as checking
 from .common import nan_max, rel_err, short
 from .probes import (
     OVERLAP_TOL,
@@ -60,13 +60,13 @@ def case_single_static_elastic(level):
     d_wall = cnt["n_wall"] - n_wall_exp
     rec.outcome = (f"{t:.0f} s simulated: {cnt['n_plate']} plate bounces (analytic {n_plate_exp}), "
                    f"{cnt['n_wall']} wall hits (analytic {n_wall_exp})")
-    rec.judge([CK.check("max |E/E0 - 1|", dev, 1e-12, op="<="),
-               CK.check("plate bounces - analytic", d_plate, 1, unit="count"),
-               CK.check("wall hits - analytic", d_wall, 1, unit="count"),
-               CK.check("states with an overlap or outside the box", int(not wc.ok()), 0, op="<=", unit="count",
-                        kind="bookkeeping"),
-               CK.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
-                        unit="count")], "N = 1, static elastic plate and walls")
+    rec.judge([checking.check("max |E/E0 - 1|", dev, 1e-12, op="<="),
+               checking.check("plate bounces - analytic", d_plate, 1, unit="count"),
+               checking.check("wall hits - analytic", d_wall, 1, unit="count"),
+               checking.check("states with an overlap or outside the box", int(not wc.ok()), 0, op="<=", unit="count",
+                              kind="bookkeeping"),
+               checking.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
+                              unit="count")], "N = 1, static elastic plate and walls")
     rec.conservation = f"max |E/E0 - 1| = {short(dev)}"
     rec.overlap = wc.text()
     set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
@@ -116,10 +116,11 @@ def case_single_sine_qin(level):
     rec = Record(case="single_sine_qin", group="engine")
     rec.outcome = (f"{n} trials (random plate phase), hits per trial {nhits.min()}..{nhits.max()}; "
                    f"<gain> / (2 a^2 w^2) = {m / ref:.4f} +- {s / ref:.4f} ({dev:+.2f} sigma)")
-    rec.judge([CK.check("trials with other than one plate hit", int(np.count_nonzero(nhits != 1)), 0, op="<=",
-                        unit="count"),
-               CK.check("non-finite gains", int(np.count_nonzero(~np.isfinite(gains))), 0, op="<=", unit="count"),
-               CK.check("mean gain per hit / (2 a^2 w^2) - 1 (small-amplitude result), in standard errors", dev, 4.0)],
+    rec.judge([checking.check("trials with other than one plate hit", int(np.count_nonzero(nhits != 1)), 0, op="<=",
+                              unit="count"),
+               checking.check("non-finite gains", int(np.count_nonzero(~np.isfinite(gains))), 0, op="<=", unit="count"),
+               checking.check("mean gain per hit / (2 a^2 w^2) - 1 (small-amplitude result), in standard errors", dev,
+                              4.0)],
               "N = 1, sine plate f = 5 kHz, a = 1 um, arrival at 3.5 a w")
     rec.conservation = "n/a (energy input measured)"
     rec.guards = "n/a"
@@ -198,13 +199,14 @@ def case_tall_flight(level, drive):
     cnt = engine_counts(st)
     rec = Record(case=f"tall_flight_{drive}", group="engine")
     snap, n_cap = engine_plate_health(st)
-    checks = [CK.check("apex height / (z0 + v^2/2g) - 1", e_apex, 1e-12, op="<="),
-              CK.check("first plate contact time / " + ("2v/g" if drive == "static" else "mpmath root") + " - 1",
-                       e_land, 1e-12, op="<="),
-              CK.check("|v_z| at t = v/g [m/s]", abs(vz_apex), 1e-12 * v, op="<="),
-              CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
+    checks = [checking.check("apex height / (z0 + v^2/2g) - 1", e_apex, 1e-12, op="<="),
+              checking.check("first plate contact time / " + ("2v/g" if drive == "static" else "mpmath root") + " - 1",
+                             e_land, 1e-12, op="<="),
+              checking.check("|v_z| at t = v/g [m/s]", abs(vz_apex), 1e-12 * v, op="<="),
+              checking.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
     if drive == "static":
-        checks.append(CK.check(f"{bounces} later bounces: worst time / (2k+2) v/g - 1", worst_bounce, 1e-12, op="<="))
+        checks.append(checking.check(f"{bounces} later bounces: worst time / (2k+2) v/g - 1", worst_bounce, 1e-12,
+                                     op="<="))
     # largest term of the contact height: the flight's v t (= 2 x the apex height at landing)
     checks += plate_contact_checks("plate contacts", snap, n_cap, 2.0 * apex_exp + ph.a * ph.omega * 2 * t_apex)
     rec.outcome = (f"apex {z_apex:.12g} m (rel err {short(e_apex)}), |v_z| at apex {short(abs(vz_apex))} m/s; contact at "
@@ -242,9 +244,10 @@ def case_tall_flight_walls(level):
     rec.outcome = (f"{cnt['n_wall']} wall hits in {cnt['n_plate']} flights: plate_fix = {cnt['n_plate_fix']} (control "
                    f"without walls: {ctl['n_plate_fix']}); the wall events advance z step by step, the cached plate "
                    "time comes from the launch parabola, and the round-off of many short advances separates them")
-    rec.judge([CK.check("plate_fix at 3 plate contacts, 100 m/s sideways", cnt["n_plate_fix"], 0, op="<=", unit="count"),
-               CK.check("plate_fix at 3 plate contacts, control without horizontal motion", ctl["n_plate_fix"], 0,
-                        op="<=", unit="count")],
+    rec.judge([checking.check("plate_fix at 3 plate contacts, 100 m/s sideways", cnt["n_plate_fix"], 0, op="<=",
+                              unit="count"),
+               checking.check("plate_fix at 3 plate contacts, control without horizontal motion", ctl["n_plate_fix"], 0,
+                              op="<=", unit="count")],
               "N = 1, sine plate 2 kHz, launched at 150 m/s")
     set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])
     rec.n_events = cnt["n_events"] + ctl["n_events"]
@@ -277,10 +280,10 @@ def energy_drift_checks(n_events, dev, dev_max):
     else:
         sig, drift, drift_err = math.nan, math.nan, math.nan
     tol = ENVELOPE_ULPS * eps * math.sqrt(max(n_tot, 1.0))
-    return [CK.check("energy drift per event / eps", drift / eps, DRIFT_ULPS, err=drift_err / eps),
-            CK.check("max |E/E0 - 1| / (eps sqrt(n_events))", dev_max / (eps * math.sqrt(max(n_tot, 1.0))),
-                     ENVELOPE_ULPS, op="<="),
-            CK.check("round-off step of E/E0 per event / eps", sig / eps, 0, op="info")]
+    return [checking.check("energy drift per event / eps", drift / eps, DRIFT_ULPS, err=drift_err / eps),
+            checking.check("max |E/E0 - 1| / (eps sqrt(n_events))", dev_max / (eps * math.sqrt(max(n_tot, 1.0))),
+                           ENVELOPE_ULPS, op="<="),
+            checking.check("round-off step of E/E0 per event / eps", sig / eps, 0, op="info")]
 
 
 def case_long_elastic(level):
@@ -308,14 +311,14 @@ def case_long_elastic(level):
     cnt = engine_counts(st)
     n_ev = cnt["n_events"]
     checks = energy_drift_checks(evs, devs, dev)
-    checks += [CK.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
-               CK.check("min wall gap / r_p", wc.min_wall, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
-               CK.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=", unit="m",
-                        kind="bookkeeping"),
-               CK.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
-               CK.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
-                        unit="count"),
-               CK.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
+    checks += [checking.check("min pair gap / 2 r_p", wc.min_pair, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               checking.check("min wall gap / r_p", wc.min_wall, -OVERLAP_TOL, op=">=", kind="bookkeeping"),
+               checking.check("min centre height above r_p + plate [m]", wc.min_plate, -PLATE_TOL, op=">=", unit="m",
+                              kind="bookkeeping"),
+               checking.check("non-finite states", int(not wc.finite), 0, op="<=", unit="count", kind="bookkeeping"),
+               checking.check("guard actions (TC + stick)", cnt["n_guard_tc"] + cnt["n_guard_stick"], 0, op="<=",
+                              unit="count"),
+               checking.check("plate_fix", cnt["n_plate_fix"], 0, op="<=", unit="count", kind="bookkeeping")]
     rec = Record(case="long_elastic", group="engine")
     rec.outcome = f"{n_ev:.3g} events ({cnt['n_pp']:.3g} pair) in {cpu:.1f} CPU s, {st.now + st.t_offset:.0f} s simulated"
     rec.judge(checks, f"N = 50 elastic spheres in a static box, >= {target:.0e} events")

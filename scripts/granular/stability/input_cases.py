@@ -8,7 +8,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .. import checks as CK
+from .. import checks
 from .record import Record
 
 SCRIPTS = Path(__file__).resolve().parents[2]
@@ -43,11 +43,12 @@ def cli_bad_input(override, out, timeout=120):
 
 def bad_cli_checks(code, last_line, key, output_exists, leftovers):
     """The expectation of a cli_* case from what simulate.py did."""
-    return [CK.check("exit code - 2 (usage error)", code - 2, 0, unit="count"),
-            CK.check(f"last stderr line names '{key}' (or its flag)", int(names_parameter(last_line, key)), 1, op=">=",
-                     unit="count"),
-            CK.check("output file written", int(bool(output_exists)), 0, op="<=", unit="count"),
-            CK.check("files left in the output directory", len(leftovers), 0, op="<=", unit="count")]
+    return [checks.check("exit code - 2 (usage error)", code - 2, 0, unit="count"),
+            checks.check(f"last stderr line names '{key}' (or its flag)", int(names_parameter(last_line, key)), 1,
+                         op=">=",
+                         unit="count"),
+            checks.check("output file written", int(bool(output_exists)), 0, op="<=", unit="count"),
+            checks.check("files left in the output directory", len(leftovers), 0, op="<=", unit="count")]
 
 
 def case_bad_cli(level, which):

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks
 from .common import nan_max, short
 
 OVERLAP_TOL = 1e-9        # relative: pair distance >= 2 r_p (1 - tol), walls r_p (1 - tol)
@@ -16,31 +16,31 @@ T_C_DEFAULT = 1e-7        # RunControl.t_c default
 
 
 def engine_modules():
-    from .. import engine as E
-    from .. import run as R
-    return E, R
+    from .. import engine
+    from .. import run
+    return engine, run
 
 
 def engine_contact_floor():
     """The engine's sine-plate contact criterion [m] (a gap below it is a contact), 0 if none."""
-    E, _ = engine_modules()
-    return float(getattr(E, "H_TOL", 0.0))
+    engine, _ = engine_modules()
+    return float(getattr(engine, "H_TOL", 0.0))
 
 
 def engine_plate_health(st):
     """(plate_snap_max [m], n_plate_search_cap) of a run state, from granular.run.run_checks;
     (None, None) for an engine without them (plate_contact_checks then fails)."""
-    _, R = engine_modules()
-    if not hasattr(R, "run_checks"):
+    _, run = engine_modules()
+    if not hasattr(run, "run_checks"):
         return None, None
-    rc = R.run_checks(st)
+    rc = run.run_checks(st)
     return rc["plate_snap_max"], rc["n_plate_search_cap"]
 
 
 def plate_contact_checks(label, snap_max, n_cap, scale):
     """granular.checks.plate_contact_checks with the engine's contact criterion as the floor (kept
     here, not in granular.checks, so that the theory cases do not depend on the engine)."""
-    return CK.plate_contact_checks(label, snap_max, n_cap, scale, engine_contact_floor())
+    return checks.plate_contact_checks(label, snap_max, n_cap, scale, engine_contact_floor())
 
 
 def state_check(st, ph) -> dict:
@@ -49,8 +49,8 @@ def state_check(st, ph) -> dict:
     Returns min_pair (min distance / (2 r_p) - 1; minimum images if periodic), min_wall (min
     distance of a centre to a side wall minus r_p, relative to r_p), min_plate (min height of a
     centre above r_p + plate [m]) and finite (all positions and velocities finite)."""
-    E, _ = engine_modules()
-    E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    engine, _ = engine_modules()
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     p = st.pos
     r, L = ph.r_p, ph.L
     out = {"finite": bool(np.isfinite(st.pos).all() and np.isfinite(st.vel).all())}
@@ -66,7 +66,7 @@ def state_check(st, ph) -> dict:
     if ph.boundary == "box":
         w = np.minimum(p[:, :2] - r, L - r - p[:, :2])
         out["min_wall"] = float(w.min() / r)
-        zb = E.plate_z(st.now, st.P, st.I)
+        zb = engine.plate_z(st.now, st.P, st.I)
         out["min_plate"] = float((p[:, 2] - r - zb).min())
     else:
         out["min_wall"] = math.inf
@@ -108,12 +108,12 @@ class Worst:
 
 
 def engine_counts(st):
-    E, _ = engine_modules()
+    engine, _ = engine_modules()
     C = st.C
-    return {"n_events": int(C[E.C_EVENTS]), "n_pp": int(C[E.C_PP]), "n_wall": int(C[E.C_WALL]),
-            "n_plate": int(C[E.C_PLATE]), "n_guard_tc": int(C[E.C_GUARD_TC]),
-            "n_guard_stick": int(C[E.C_GUARD_STICK]), "n_plate_fix": int(C[E.C_PLATE_FIX]),
-            "plate_iter": int(C[E.C_PLATE_ITER])}
+    return {"n_events": int(C[engine.C_EVENTS]), "n_pp": int(C[engine.C_PP]), "n_wall": int(C[engine.C_WALL]),
+            "n_plate": int(C[engine.C_PLATE]), "n_guard_tc": int(C[engine.C_GUARD_TC]),
+            "n_guard_stick": int(C[engine.C_GUARD_STICK]), "n_plate_fix": int(C[engine.C_PLATE_FIX]),
+            "plate_iter": int(C[engine.C_PLATE_ITER])}
 
 
 def guards_text(tc, stick, fix, extra=""):
@@ -131,7 +131,7 @@ def finite_outputs(ds, names=("theta", "theta_err", "T_xy_mean", "T_z_mean", "Q_
 
 
 def timed_simulate(ph, ctrl, diag):
-    _, R = engine_modules()
+    _, run = engine_modules()
     c0 = time.process_time()
-    ds = R.simulate(ph, ctrl, diag)
+    ds = run.simulate(ph, ctrl, diag)
     return ds, time.process_time() - c0

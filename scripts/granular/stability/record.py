@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks as checking
 
 
 @dataclass
@@ -42,9 +42,9 @@ class Record:
         """State the case's expectation once, as checks (granular.checks): ``expected`` is their
         text, ``passed`` is every judged check passing, and failed checks are named in the outcome."""
         self.checks = list(checks)
-        self.expected = (intro + ": " if intro else "") + CK.expected_text(self.checks)
-        self.passed = CK.all_pass(self.checks)
-        bad = CK.failed_text(self.checks)
+        self.expected = (intro + ": " if intro else "") + checking.expected_text(self.checks)
+        self.passed = checking.all_pass(self.checks)
+        bad = checking.failed_text(self.checks)
         if bad:
             self.outcome = (self.outcome + "; " if self.outcome else "") + bad
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .. import checks as CK
+from .. import checks
 from .common import nan_max, rel_err, short
 from .record import Record
 
@@ -17,17 +17,17 @@ def fg_limits_checks(m):
     """The expectation of theory_FG_limits from its measured numbers (the case's metrics)."""
     names = {"G": "G", "F": "F(theta; e_p < 1)", "F1": "F(theta; 1) (-> 0, no cancellation)",
              "h": "h of eq. (11)", "K": "K of eq. (11)"}
-    return ([CK.check(f"{label}: worst |x/mpmath - 1|", m[f"worst_{k}"], FG_TOL,
-                      op="<=") for k, label in names.items()]
-            + [CK.check("|G(0) - 1|", m["G0_err"], 0.0, op="<="),
-               CK.check("F(0; e) / ((4 - 2e)/3) - 1, worst of e = 0, 0.5, 1", m["F0_err"], 1e-15, op="<=")])
+    return ([checks.check(f"{label}: worst |x/mpmath - 1|", m[f"worst_{k}"], FG_TOL,
+                          op="<=") for k, label in names.items()]
+            + [checks.check("|G(0) - 1|", m["G0_err"], 0.0, op="<="),
+               checks.check("F(0; e) / ((4 - 2e)/3) - 1, worst of e = 0, 0.5, 1", m["F0_err"], 1e-15, op="<=")])
 
 
 def case_theory_FG_limits(level):
     """F and G as theta -> 0 (down to the smallest subnormal) and -> 1 (to 1 ulp) against mpmath."""
     import mpmath as mp
 
-    from .. import theory as T
+    from .. import theory
     tiny = [5e-324, 1e-300, 1e-100, 1e-30, 1e-17]            # 0 < theta < eps/2: 1 - theta rounds to 1
     ths0 = [1e-16, 1e-12, 1e-8]
     ths1 = [float(np.nextafter(1.0, 0.0)), 1 - 2.0 ** -50, 1 - 1e-15, 1 - 1e-12, 1 - 1e-9,
@@ -39,11 +39,11 @@ def case_theory_FG_limits(level):
             # enough digits that 1 - theta is exact in the reference (theta down to 5e-324)
             dps = max(60, int(-math.log10(th)) + 40) if th > 0 else 60
             for e in (0.0, 0.5, 1.0):
-                fm, gm = T.FG_mp(th, e, dps=dps)
-                worst["G"] = nan_max(worst["G"], rel_err(T.G(th), gm))
+                fm, gm = theory.FG_mp(th, e, dps=dps)
+                worst["G"] = nan_max(worst["G"], rel_err(theory.G(th), gm))
                 if fm != 0:
                     key = "F1" if e == 1.0 else "F"
-                    worst[key] = nan_max(worst[key], rel_err(T.F(th, e), fm))
+                    worst[key] = nan_max(worst[key], rel_err(theory.F(th, e), fm))
             # h and K of the divided eq. (11), in mpmath from A, B (no series)
             with mp.workdps(dps):
                 t = mp.mpf(th)
@@ -55,16 +55,16 @@ def case_theory_FG_limits(level):
                     hm = ((4 + 2 * t) * B - 2 * t * A) / a
                     Km = 5 * t * A + (2 - 5 * t) * B
                     with np.errstate(all="ignore"):
-                        h, K = T.eq11_parts(th)
+                        h, K = theory.eq11_parts(th)
                     worst["h"] = nan_max(worst["h"], rel_err(h, hm))
                     worst["K"] = nan_max(worst["K"], rel_err(K, Km))
         return worst
     with np.errstate(all="ignore"):
         w_main = worst_over(ths0 + ths1)
         w_tiny = worst_over(tiny)
-        nan_at = [th for th in tiny if not np.isfinite(float(T.G(th)))]
-        g0_err = abs(float(T.G(0.0)) - 1.0)
-        f0_err = nan_max(*[rel_err(T.F(0.0, e), (4 - 2 * e) / 3) for e in (0.0, 0.5, 1.0)])
+        nan_at = [th for th in tiny if not np.isfinite(float(theory.G(th)))]
+        g0_err = abs(float(theory.G(0.0)) - 1.0)
+        f0_err = nan_max(*[rel_err(theory.F(0.0, e), (4 - 2 * e) / 3) for e in (0.0, 0.5, 1.0)])
     rec = Record(case="theory_FG_limits", group="theory")
     rec.metrics = {**{f"worst_{k}": nan_max(w_main[k], w_tiny[k]) for k in w_main},
                    **{f"worst_main_{k}": v for k, v in w_main.items()}, **{f"worst_tiny_{k}": v for k, v in w_tiny.items()},
@@ -80,42 +80,45 @@ def case_theory_FG_limits(level):
 
 def psi_range_checks(m):
     """The expectation of theory_psi_range from its measured numbers (the case's metrics)."""
-    return [CK.check("non-finite psi values", m["n_nonfinite"], 0, op="<=", unit="count"),
-            CK.check("psi values outside 0 < psi <= PSI_MAX", m["n_out_of_bounds"], 0, op="<=", unit="count"),
-            CK.check("largest |d ln psi / d ln gamma| between grid points (the solver's bound: 2)", m["max_dlnpsi"], 2.0,
-                     op="<="),
-            CK.check("psi_triangle vs mpmath [f3]: worst |x/ref - 1|", m["tri_vs_mp"], 1e-14, op="<="),
-            CK.check("|psi(1e12) - 1|, worse drive", m["psi_1e12_minus_1"], 1e-15, op="<="),
-            CK.check("gamma in {0, -1, NaN} without a ValueError", m["n_bad_gamma_accepted"], 0, op="<=", unit="count"),
-            CK.check("unknown drive raises a ParameterError naming 'drive'", m["drive_named"], 1, op=">=", unit="count")]
+    return [checks.check("non-finite psi values", m["n_nonfinite"], 0, op="<=", unit="count"),
+            checks.check("psi values outside 0 < psi <= PSI_MAX", m["n_out_of_bounds"], 0, op="<=", unit="count"),
+            checks.check("largest |d ln psi / d ln gamma| between grid points (the solver's bound: 2)",
+                         m["max_dlnpsi"], 2.0,
+                         op="<="),
+            checks.check("psi_triangle vs mpmath [f3]: worst |x/ref - 1|", m["tri_vs_mp"], 1e-14, op="<="),
+            checks.check("|psi(1e12) - 1|, worse drive", m["psi_1e12_minus_1"], 1e-15, op="<="),
+            checks.check("gamma in {0, -1, NaN} without a ValueError", m["n_bad_gamma_accepted"], 0, op="<=",
+                         unit="count"),
+            checks.check("unknown drive raises a ParameterError naming 'drive'", m["drive_named"], 1, op=">=",
+                         unit="count")]
 
 
 def case_theory_psi_range(level):
     """psi for both drives on gamma in [1e-3, 1e8] (and beyond): finite, bounded, smooth; triangle vs
     mpmath on a 300-point grid; both -> 1 as gamma -> oo; bad gamma is a clear error."""
-    from .. import theory as T
+    from .. import theory
     g = np.geomspace(1e-3, 1e8, 300 if level == "full" else 40)
-    ps, pt = T.psi_sine(g), T.psi_triangle(g)
-    ref = np.array([float(T.psi_triangle_mp(x, dps=40)) for x in g])
+    ps, pt = theory.psi_sine(g), theory.psi_triangle(g)
+    ref = np.array([float(theory.psi_triangle_mp(x, dps=40)) for x in g])
     e_tri = nan_max(*np.abs(pt / ref - 1))
     both = np.r_[ps, pt]
     n_fin = int(np.count_nonzero(~np.isfinite(both)))
-    n_oob = int(np.count_nonzero(~((both > 0) & (both <= T.PSI_MAX))))
+    n_oob = int(np.count_nonzero(~((both > 0) & (both <= theory.PSI_MAX))))
     # no jumps: |d ln psi| <= 2 |d ln gamma| between grid points (the bound the solver relies on)
     dlg = np.diff(np.log(g))
     jump = nan_max(np.max(np.abs(np.diff(np.log(ps))) / dlg), np.max(np.abs(np.diff(np.log(pt))) / dlg))
-    beyond = {x: (float(T.psi(x, "sine")), float(T.psi(x, "triangle"))) for x in (1e-6, 1e12, 1e300)}
+    beyond = {x: (float(theory.psi(x, "sine")), float(theory.psi(x, "triangle"))) for x in (1e-6, 1e12, 1e300)}
     errs = []
     for bad in (0.0, -1.0, float("nan")):
         try:
-            T.psi(bad, "sine")
+            theory.psi(bad, "sine")
             errs.append(False)
         except ValueError:
             errs.append(True)
     try:
-        T.psi(1.0, "square")
+        theory.psi(1.0, "square")
         named = False
-    except T.ParameterError as e:
+    except theory.ParameterError as e:
         named = "drive" in str(e)
     rec = Record(case="theory_psi_range", group="theory")
     rec.metrics = {"tri_vs_mp": e_tri, "max_dlnpsi": jump, "n_nonfinite": n_fin, "n_out_of_bounds": n_oob,
@@ -225,21 +228,21 @@ def psi_mc_sample_size(rel_std, tol=PSI_MC_TOL, frac=PSI_MC_ERR, n_min=2000, n_m
 
 def psi_mc_checks(rows):
     """rows: (drive, gamma, MC mean, MC standard error, psi, n)."""
-    return [CK.check(f"{d} gamma={g:g}: psi_MC / psi - 1", m / r - 1, PSI_MC_TOL, err=s / r, note=f"n = {n}")
+    return [checks.check(f"{d} gamma={g:g}: psi_MC / psi - 1", m / r - 1, PSI_MC_TOL, err=s / r, note=f"n = {n}")
             for d, g, m, s, r, n in rows]
 
 
 def case_theory_psi_mc(level):
     """psi from an independent Monte Carlo of the plate model: triangle (checks the MC against the
     exact [f3]) and sine (the MC is the only independent reference for psi_sine)."""
-    from .. import theory as T
+    from .. import theory
     rng = np.random.default_rng(77)
     n_pilot = 10_000 if level == "full" else 4000
     gammas = (0.3, 1.0, 3.0) if level == "full" else (1.0,)
     rows = []
     for drive in ("triangle", "sine"):
         for gm in gammas:
-            ref = float(T.psi(gm, drive))
+            ref = float(theory.psi(gm, drive))
             _, s0 = _mc_plate_gain(gm, drive, n_pilot, rng)
             n = psi_mc_sample_size(s0 * math.sqrt(n_pilot) / ref)
             m, s = _mc_plate_gain(gm, drive, n, rng)
@@ -260,14 +263,14 @@ def _theta11_mp(e_p, dps=60):
     """Root of eq. (11) F(theta; e_p) = (1 - e_p) G(theta) at dps digits (closed forms in mpmath)."""
     import mpmath as mp
 
-    from .. import theory as T
+    from .. import theory
     with mp.workdps(dps):
         e = mp.mpf(e_p)
         if e == 1:
             return mp.mpf(1)
 
         def f(th):
-            Fv, Gv = T.FG_mp(th, e, dps=dps)
+            Fv, Gv = theory.FG_mp(th, e, dps=dps)
             return Fv - (1 - e) * Gv
         lo, hi = mp.mpf(0), 1 - mp.mpf(10) ** (-dps + 5)
         for _ in range(dps * 4):
@@ -281,21 +284,21 @@ def _theta11_mp(e_p, dps=60):
 
 def theta_ep_checks(m):
     """The expectation of theory_theta_ep from its measured numbers (the case's metrics)."""
-    return [CK.check("theta: worst |x/mpmath root - 1|", m["worst_theta_rel"], 1e-14, op="<="),
-            CK.check("1 - theta: worst |x/mpmath root - 1|", m["worst_delta_rel"], 1e-10, op="<="),
-            CK.check("|theta(e_p = 1) - 1|", m["theta1_err"], 0.0, op="<=")]
+    return [checks.check("theta: worst |x/mpmath root - 1|", m["worst_theta_rel"], 1e-14, op="<="),
+            checks.check("1 - theta: worst |x/mpmath root - 1|", m["worst_delta_rel"], 1e-10, op="<="),
+            checks.check("|theta(e_p = 1) - 1|", m["theta1_err"], 0.0, op="<=")]
 
 
 def case_theory_theta_ep(level):
-    from .. import theory as T
+    from .. import theory
     rows = []
     worst_th = 0.0
     worst_d = 0.0
     for e in (0.0, 1e-12, 0.5, 1 - 1e-12, 1.0):
-        th, res = T.theta_elastic(e)
+        th, res = theory.theta_elastic(e)
         ref = _theta11_mp(e)
         eth = rel_err(th, ref)
-        d = T.delta_elastic(e)
+        d = theory.delta_elastic(e)
         dref = 1 - ref
         ed = rel_err(d, dref) if dref != 0 else abs(d)
         worst_th = nan_max(worst_th, eth)
@@ -315,7 +318,7 @@ def _solve_mp_triangle(N, r_p, L, e_p, e_w, a, f, g, start, dps=40):
     (T_xy, T_z) by Newton iteration from ``start`` in log variables."""
     import mpmath as mp
 
-    from .. import theory as T
+    from .. import theory
     with mp.workdps(dps):
         N, r_p, L, e_p, e_w, a, f, g = (mp.mpf(x) for x in (N, r_p, L, e_p, e_w, a, f, g))
         u = 4 * a * f
@@ -324,9 +327,9 @@ def _solve_mp_triangle(N, r_p, L, e_p, e_w, a, f, g, start, dps=40):
         def eqs(lx, lz):
             Txy, Tz = mp.exp(lx), mp.exp(lz)
             th = Txy / Tz
-            Fv, Gv = T.FG_mp(th, e_p, dps=dps)
+            Fv, Gv = theory.FG_mp(th, e_p, dps=dps)
             gam = mp.sqrt(2 * Tz) / u
-            ps = T.psi_triangle_mp(gam, dps=dps)
+            ps = theory.psi_triangle_mp(gam, dps=dps)
             qin = 2 * N * g * u * u * ps / mp.sqrt(mp.pi * Tz)
             qpp = (1 - e_p ** 2) * C * mp.sqrt(Tz) * Gv
             qw = 4 * (1 - e_w ** 2) * N * Txy ** mp.mpf(1.5) / (L * mp.sqrt(2 * mp.pi))
@@ -338,27 +341,29 @@ def _solve_mp_triangle(N, r_p, L, e_p, e_w, a, f, g, start, dps=40):
 
 def solver_checks(m):
     """The expectation of theory_solver from its measured numbers (the case's metrics)."""
-    return [CK.check("solves not converged or not finite", m["n_failed"], 0, op="<=", unit="count"),
-            CK.check("flux residual, worst", m["worst_residual"], 1e-12, op="<="),
-            CK.check("triangle (T_xy, T_z) vs an independent mpmath Newton solve, worst |x/ref - 1|", m["worst_vs_mp"],
-                     1e-11, op="<="),
-            CK.check("e_w = 1: solves whose theta is not eq. (11) exactly", m["n_ew1_not_eq11"], 0, op="<=",
-                     unit="count"),
-            CK.check("e_w = 1: T_z/u^2 strong vs weak driving, worst |x/ref - 1|", m["worst_scaling_ew1"], 1e-12,
-                     op="<="),
-            CK.check("e_w = 0, very weak driving: theta vs eq. (11), worst |x/ref - 1|", m["worst_weak_ew0_vs_eq11"],
-                     1e-9, op="<="),
-            CK.check("e_w = 0, very strong driving: solves with theta >= eq. (11)", m["n_strong_ew0_not_below"], 0,
-                     op="<=", unit="count")]
+    return [checks.check("solves not converged or not finite", m["n_failed"], 0, op="<=", unit="count"),
+            checks.check("flux residual, worst", m["worst_residual"], 1e-12, op="<="),
+            checks.check("triangle (T_xy, T_z) vs an independent mpmath Newton solve, worst |x/ref - 1|",
+                         m["worst_vs_mp"],
+                         1e-11, op="<="),
+            checks.check("e_w = 1: solves whose theta is not eq. (11) exactly", m["n_ew1_not_eq11"], 0, op="<=",
+                         unit="count"),
+            checks.check("e_w = 1: T_z/u^2 strong vs weak driving, worst |x/ref - 1|", m["worst_scaling_ew1"], 1e-12,
+                         op="<="),
+            checks.check("e_w = 0, very weak driving: theta vs eq. (11), worst |x/ref - 1|",
+                         m["worst_weak_ew0_vs_eq11"],
+                         1e-9, op="<="),
+            checks.check("e_w = 0, very strong driving: solves with theta >= eq. (11)", m["n_strong_ew0_not_below"], 0,
+                         op="<=", unit="count")]
 
 
 def case_theory_solver(level):
     """The general solver over N = 1 .. 1e6, e_w in {0, 1}, very weak and very strong driving."""
-    from .. import theory as T
+    from .. import theory
     base = dict(r_p=1.18e-3, L=4.8e-2, e_p=0.9, g=9.81)
     drives = {"weak": (1e-9, 1e-3), "strong": (1e-1, 1e3)}     # (a, f): triangle u = 4e-12 and 400 m/s
     Ns = (1, 1e3, 1e6) if level == "full" else (1, 1e6)
-    th11 = T.theta_elastic(base["e_p"])[0]
+    th11 = theory.theta_elastic(base["e_p"])[0]
     worst = {"residual": 0.0, "vs_mp": 0.0, "scaling_ew1": 0.0, "weak_ew0_vs_eq11": 0.0}
     n_failed = n_ew1_not_eq11 = 0
     gam = []
@@ -368,7 +373,7 @@ def case_theory_solver(level):
             for e_w in (0.0, 1.0):
                 res = {}
                 for dname, (a, f) in drives.items():
-                    r = T.solve(N, base["r_p"], base["L"], base["e_p"], e_w, drive, a, f)
+                    r = theory.solve(N, base["r_p"], base["L"], base["e_p"], e_w, drive, a, f)
                     res[dname] = r
                     n_failed += not bool(r.converged and np.isfinite([r.T_xy, r.T_z, r.theta]).all())
                     worst["residual"] = nan_max(worst["residual"], r.residual)
@@ -377,8 +382,8 @@ def case_theory_solver(level):
                         txy, tz = _solve_mp_triangle(N, base["r_p"], base["L"], base["e_p"], e_w, a, f, base["g"],
                                                      (r.T_xy, r.T_z))
                         worst["vs_mp"] = nan_max(worst["vs_mp"], rel_err(r.T_z, tz), rel_err(r.T_xy, txy))
-                uw = T.plate_speed(drive, *drives["weak"])
-                us = T.plate_speed(drive, *drives["strong"])
+                uw = theory.plate_speed(drive, *drives["weak"])
+                us = theory.plate_speed(drive, *drives["strong"])
                 if e_w == 1.0:
                     # no wall loss: T / u^2 depends on the geometry only, theta = eq. (11) exactly
                     worst["scaling_ew1"] = nan_max(worst["scaling_ew1"],

@@ -44,9 +44,9 @@ def _mp():
 
 def _model_args(model, qin_model, corrections):
     """(qin_model, corrections or None) for model 'paper' | 'kinetic' | 'corrected' (granular.corrections)."""
-    from .. import corrections as C
-    if model not in C.MODELS:
-        raise ParameterError("model", f"unknown model {model!r}; choose one of {C.MODELS}")
+    from .. import corrections as corrected_model
+    if model not in corrected_model.MODELS:
+        raise ParameterError("model", f"unknown model {model!r}; choose one of {corrected_model.MODELS}")
     qin_factor(qin_model)
     if model == "kinetic":
         return "kinetic", None
@@ -56,4 +56,4 @@ def _model_args(model, qin_model, corrections):
         return qin_model, None
     if qin_model != "paper":
         raise ParameterError("qin_model", "model='corrected' sets the plate flux itself (correction kinetic_flux)")
-    return "paper", C.check_corrections(corrections)
+    return "paper", corrected_model.check_corrections(corrections)

@@ -43,8 +43,8 @@ def fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="
     if model != "paper" or corrections:
         qm, cs = _model_args(model, qin_model, corrections)
         if cs is not None:
-            from .. import corrections as C
-            return C.fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, cs)
+            from .. import corrections as corrected_model
+            return corrected_model.fluxes(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, cs)
         qin_model = qm
     return {"Q_in": Q_in(T_z, N, drive, a, f, g, psi_model, qin_model), "Q_pp": Q_pp(T_xy, T_z, N, r_p, L, e_p, g),
             "Q_w": Q_w(T_xy, N, L, e_w), "Q_z": Q_z(T_xy, T_z, N, r_p, L, e_p, g)}
@@ -54,7 +54,7 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_mo
                 model="paper", corrections=None):
     """Model collision rates [s-1] and means per collision at given temperatures (dict: nu_plate,
     dE_plate [J], dp_plate [kg m s-1], nu_wall, dE_wall [J], nu_pp; m = 1 kg), see granular.corrections."""
-    from .. import corrections as C
+    from .. import corrections as corrected_model
     qm, cs = _model_args(model, qin_model, corrections)
-    return C.ingredients(float(T_xy), float(T_z), N, r_p, L, e_p, e_w, drive, a, f, g, psi_model,
-                         cs if cs is not None else (), qin_model=qm)
+    return corrected_model.ingredients(float(T_xy), float(T_z), N, r_p, L, e_p, e_w, drive, a, f, g, psi_model,
+                                       cs if cs is not None else (), qin_model=qm)

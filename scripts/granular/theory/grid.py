@@ -87,10 +87,10 @@ def theory_grid(psi_model="exact", models=("paper",), corrections=None, **lists)
     ds = xr.Dataset({k: (dims, v) for k, v in data.items()}, coords=coords)
     ds["converged"] = (dims, conv)
     if [m for m in models if m != "paper"]:
-        from .. import corrections as C
+        from .. import corrections as corrected_model
         for m in models:
             _model_args(m, "paper", corrections if m == "corrected" else None)
-        ds = C.add_variants(ds, axes, dims, defaults, psi_model, corrections)
+        ds = corrected_model.add_variants(ds, axes, dims, defaults, psi_model, corrections)
     ep = np.asarray(axes.get("e_p", [defaults["e_p"]]), dtype=float)
     t11, _ = theta_elastic(ep)
     edim = ["e_p"] if "e_p" in dims else []

@@ -161,9 +161,10 @@ def solve(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_
     qm, cs = _model_args(model, qin_model, corrections)
     if cs is None:
         return _solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, qm)
-    from .. import corrections as C
+    from .. import corrections as corrected_model
     p = validate(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model)
-    return C.solve(*(p[k] for k in ("N", "r_p", "L", "e_p", "e_w")), drive, p["a"], p["f"], p["g"], psi_model, cs)
+    return corrected_model.solve(*(p[k] for k in ("N", "r_p", "L", "e_p", "e_w")), drive, p["a"], p["f"], p["g"],
+                                 psi_model, cs)
 
 
 def _solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact", qin_model="paper"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from .. import checks as _checks
-from .. import engine as E
+from .. import engine
 from ..checks import OPS, RESOLVE_FRACTION, check, checks_dataset, read_checks, status  # noqa: F401
 from ..params import Diagnostics, Physics
 
@@ -15,17 +15,17 @@ from ..params import Diagnostics, Physics
 def engine_plate_health(st):
     """(plate_snap_max [m], n_plate_search_cap) of a run state, from granular.run.run_checks;
     (None, None) for an engine without them (plate_contact_checks then fails)."""
-    from .. import run as R
-    if not hasattr(R, "run_checks"):
+    from .. import run
+    if not hasattr(run, "run_checks"):
         return None, None
-    rc = R.run_checks(st)
+    rc = run.run_checks(st)
     return rc["plate_snap_max"], rc["n_plate_search_cap"]
 
 
 def plate_contact_checks(label, snap_max, n_cap, scale, floor=None):
     """granular.checks.plate_contact_checks with the engine's sine-plate contact criterion
-    (E.H_TOL) as the floor unless ``floor`` is given."""
-    floor = float(getattr(E, "H_TOL", 0.0)) if floor is None else floor
+    (engine.H_TOL) as the floor unless ``floor`` is given."""
+    floor = float(getattr(engine, "H_TOL", 0.0)) if floor is None else floor
     return _checks.plate_contact_checks(label, snap_max, n_cap, scale, floor)
 
 

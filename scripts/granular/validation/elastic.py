@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 from .. import stats
 from ..params import RunControl
 from .common import NO_DIAG, check, checks_dataset, periodic_physics
@@ -33,28 +33,28 @@ def elastic_gas(phi, N=2000, coll_per_particle=1000.0, warmup_per_particle=20.0,
     """Run one elastic periodic gas; return the measured rate, Z, KS statistics (a dict).
 
     ``chi_ref`` overrides the contact value of the references (tests: chi = 1 must be rejected)."""
-    from .. import run as R
+    from .. import run
     ph = periodic_physics(N, phi)
     omega = float(enskog_rate(phi))
     dt = 1.0 / omega                              # ~one collision per particle per sample
     ctrl = RunControl(dt_sample=dt, seed=seed, T0=1.0, t_c=0.0, progress_s=0.0)
-    st = R.make_state(ph, ctrl, NO_DIAG, T0=1.0)
-    R.advance_samples(st, max(1, int(round(warmup_per_particle))))
+    st = run.make_state(ph, ctrl, NO_DIAG, T0=1.0)
+    run.advance_samples(st, max(1, int(round(warmup_per_particle))))
     n_tot = max(n_snapshots, int(round(coll_per_particle)))
     per = max(1, n_tot // n_snapshots)
     S_parts, snaps, cpu = [], [], 0.0
     C0 = st.C.copy()
     for _ in range(n_snapshots):
-        S, _, _, c = R.advance_samples(st, per)
+        S, _, _, c = run.advance_samples(st, per)
         cpu += c
         S_parts.append(S.copy())
         snaps.append(st.vel.copy())              # g = 0: velocities are current between events
     S = np.concatenate(S_parts)
     t = S.shape[0] * dt
-    T_series = (S[:, E.S_TX] + S[:, E.S_TY] + S[:, E.S_TZ]) / 3.0
+    T_series = (S[:, engine.S_TX] + S[:, engine.S_TY] + S[:, engine.S_TZ]) / 3.0
     T = float(T_series.mean())
-    npp = S[:, E.S_NPP]
-    vir = S[:, E.S_VIR]
+    npp = S[:, engine.S_NPP]
+    vir = S[:, engine.S_VIR]
     rate = 2.0 * npp.sum() / (N * t)
     rate_rel_err = stats.blocking_error(npp)[0] / npp.mean()
     Z = 1.0 + vir.sum() / (3.0 * N * T * t)
@@ -69,8 +69,8 @@ def elastic_gas(phi, N=2000, coll_per_particle=1000.0, warmup_per_particle=20.0,
     return dict(phi=phi, N=N, T=T, t=t, n_pp=int(npp.sum()), rate=rate, rate_ref=rate_ref,
                 rate_rel_err=float(rate_rel_err), Z=Z, Z_ref=Z_ref, Z_err=float(Z_err), ks_D=D, ks_p=p,
                 kurtosis=kurt, n_v=int(v.size), v_sample=v, cpu=cpu,
-                coll_per_s=float((dC[E.C_PP]) / cpu) if cpu > 0 else math.nan,
-                n_guard=int(dC[E.C_GUARD_TC]))
+                coll_per_s=float((dC[engine.C_PP]) / cpu) if cpu > 0 else math.nan,
+                n_guard=int(dC[engine.C_GUARD_TC]))
 
 
 def scene_elastic(cfg):

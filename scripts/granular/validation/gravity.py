@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 from .. import stats
 from ..params import Diagnostics, Physics, RunControl
 from .common import check, checks_dataset
@@ -25,7 +25,7 @@ from .significance import energy_drift, isotropy_test, layer_groups, log_slope, 
 def gravity_run(N=60, r_p=0.5e-3, L=3.0e-2, T0=0.3, g=9.81, anisotropy=2.0, t_warmup=60.0, n_coll=1.0e6,
                 dt_sample=2e-3, dz=2.5e-3, z_max=0.2, n_batches=64, seed=7):
     """Run the elastic box; return the profiles (batch means) and the energy series."""
-    from .. import run as R
+    from .. import run
     ph = Physics(N=N, r_p=r_p, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=g, boundary="box")
     diag = Diagnostics(profiles=True, dz=dz, z_min=0.0, z_max=z_max, hist=False, budget=False)
     ctrl = RunControl(dt_sample=dt_sample, seed=seed, T0=T0, t_c=0.0, v_stick=0.0, progress_s=0.0)
@@ -33,40 +33,41 @@ def gravity_run(N=60, r_p=0.5e-3, L=3.0e-2, T0=0.3, g=9.81, anisotropy=2.0, t_wa
     # uniform (non-Maxwellian), anisotropic: T_z = anisotropy * T_x = anisotropy * T_y
     Ti = np.array([1.0, 1.0, anisotropy]) * 3.0 * T0 / (2.0 + anisotropy)
     vel = rng.uniform(-1.0, 1.0, size=(N, 3)) * np.sqrt(3.0 * Ti)
-    st = R.make_state(ph, ctrl, diag, T0=T0, vel=vel)
+    st = run.make_state(ph, ctrl, diag, T0=T0, vel=vel)
     e0 = float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
     etot = []
     n_w = max(1, int(round(t_warmup / dt_sample)))
-    S, _, _, _ = R.advance_samples(st, n_w)
-    etot.append(S[:, E.S_ETOT].copy())
-    R.rebase(st, ph)
-    n_warm_coll = int(st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE])
+    S, _, _, _ = run.advance_samples(st, n_w)
+    etot.append(S[:, engine.S_ETOT].copy())
+    run.rebase(st, ph)
+    n_warm_coll = int(st.C[engine.C_PP] + st.C[engine.C_WALL] + st.C[engine.C_PLATE])
     # sampling: batches until n_coll collisions (warm-up included in the energy series)
     rate = n_warm_coll / (n_w * dt_sample)
     n_samp = max(n_batches, int(math.ceil(1.1 * (n_coll - n_warm_coll) / max(rate, 1e-300) / dt_sample)))
     spb = max(1, n_samp // n_batches)
     profs, S_all, cpu = [], [], 0.0
     for _ in range(n_batches):
-        S, prof, _, c = R.advance_samples(st, spb)
-        R.rebase(st, ph)
+        S, prof, _, c = run.advance_samples(st, spb)
+        run.rebase(st, ph)
         cpu += c
         profs.append(prof.copy())
         S_all.append(S.copy())
-        etot.append(S[:, E.S_ETOT].copy())
+        etot.append(S[:, engine.S_ETOT].copy())
     S = np.concatenate(S_all)
     pr = np.stack(profs)
     z = diag.z_min + (np.arange(diag.n_zbins) + 0.5) * diag.dz
-    dens, dens_err = stats.batch_mean(pr[:, :, E.PR_N] / (spb * L ** 2 * dz))
+    dens, dens_err = stats.batch_mean(pr[:, :, engine.PR_N] / (spb * L ** 2 * dz))
     T = {}
-    for name, col in (("x", E.PR_VX2), ("y", E.PR_VY2), ("z", E.PR_VZ2)):
-        T[name] = stats.batch_ratio(pr[:, :, col], pr[:, :, E.PR_N])
+    for name, col in (("x", engine.PR_VX2), ("y", engine.PR_VY2), ("z", engine.PR_VZ2)):
+        T[name] = stats.batch_ratio(pr[:, :, col], pr[:, :, engine.PR_N])
     Tmean = {c: (float(S[:, col].mean()), stats.blocking_error(S[:, col])[0])
-             for c, col in (("x", E.S_TX), ("y", E.S_TY), ("z", E.S_TZ))}
+             for c, col in (("x", engine.S_TX), ("y", engine.S_TY), ("z", engine.S_TZ))}
     etot = np.concatenate(etot)
     C = st.C
-    return dict(ph=ph, z=z, n=dens, n_err=dens_err, T=T, Tmean=Tmean, counts=pr[:, :, E.PR_N].sum(axis=0), prof=pr,
-                etot=etot, e0=e0, n_coll=int(C[E.C_PP] + C[E.C_WALL] + C[E.C_PLATE]), n_pp=int(C[E.C_PP]),
-                n_guard=int(C[E.C_GUARD_TC] + C[E.C_GUARD_STICK]), n_fix=int(C[E.C_PLATE_FIX]), cpu=cpu,
+    return dict(ph=ph, z=z, n=dens, n_err=dens_err, T=T, Tmean=Tmean, counts=pr[:, :, engine.PR_N].sum(axis=0), prof=pr,
+                etot=etot, e0=e0, n_coll=int(C[engine.C_PP] + C[engine.C_WALL] + C[engine.C_PLATE]),
+                n_pp=int(C[engine.C_PP]),
+                n_guard=int(C[engine.C_GUARD_TC] + C[engine.C_GUARD_STICK]), n_fix=int(C[engine.C_PLATE_FIX]), cpu=cpu,
                 T_init=Ti)
 
 
@@ -97,7 +98,7 @@ def gravity_checks(r, tol_drift, tol_slope, iso_p_min, min_counts, z_fit_min, n_
     ok = (r["counts"] >= min_counts)
     groups = layer_groups(r["counts"], min_counts, n_layers)
     T_mc = microcanonical_T(r["z"], r["e0"] - ph.N * ph.g * ph.r_p, ph.N, ph.r_p, ph.g)
-    comps = [(E.PR_VX2,), (E.PR_VY2,), (E.PR_VZ2,)]
+    comps = [(engine.PR_VX2,), (engine.PR_VY2,), (engine.PR_VZ2,)]
     F, k, dof, p, dev_mc = profile_test(r["prof"], T_mc, groups, comps)
     F_i, k_i, dof_i, p_iso, dev_iso = profile_test(r["prof"], np.full(r["z"].size, Tm), groups, comps)
     F_a, k_a, dof_a, p_an, dev_an = isotropy_test(r["prof"], groups)

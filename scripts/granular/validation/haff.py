@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 from ..params import RunControl
 from .common import NO_DIAG, check, checks_dataset, periodic_physics
 from .references import enskog_rate
@@ -59,12 +59,12 @@ def flow_energy_ratio(pos, vel, L, m=4):
 def haff_run(e_p, N=2000, phi=0.05, T_end=0.2, n_samples=200, warmup_per_particle=20.0, seed=1,
              flow_cells=4, n_flow=20):
     """Cool a homogeneous gas from T0 = 1 until Haff's law predicts T_end; per-sample series."""
-    from .. import run as R
+    from .. import run
     ph_el = periodic_physics(N, phi, 1.0)
     omega0 = float(enskog_rate(phi))
-    st = R.make_state(ph_el, RunControl(dt_sample=1.0 / omega0, seed=seed, T0=1.0, t_c=0.0), NO_DIAG, T0=1.0)
-    R.advance_samples(st, max(1, int(round(warmup_per_particle))))      # equilibrium structure
-    E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    st = run.make_state(ph_el, RunControl(dt_sample=1.0 / omega0, seed=seed, T0=1.0, t_c=0.0), NO_DIAG, T0=1.0)
+    run.advance_samples(st, max(1, int(round(warmup_per_particle))))      # equilibrium structure
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     pos = np.mod(st.pos.copy(), ph_el.L)
     vel = st.vel.copy()
     vel *= math.sqrt(3.0 * N / (vel ** 2).sum())     # T0 = 1 exactly (round-off only)
@@ -72,25 +72,25 @@ def haff_run(e_p, N=2000, phi=0.05, T_end=0.2, n_samples=200, warmup_per_particl
     t_end = t0 * (1.0 / math.sqrt(T_end) - 1.0)
     dt = t_end / n_samples
     ph = periodic_physics(N, phi, e_p)
-    st = R.make_state(ph, RunControl(dt_sample=dt, seed=seed, t_c=0.0, progress_s=0.0), NO_DIAG,
-                      pos=pos, vel=vel)
+    st = run.make_state(ph, RunControl(dt_sample=dt, seed=seed, t_c=0.0, progress_s=0.0), NO_DIAG,
+                        pos=pos, vel=vel)
     S_parts, flow_t, flow = [], [0.0], [flow_energy_ratio(pos, vel, ph.L, flow_cells)]
     per = max(1, n_samples // n_flow)
     done = 0
     while done < n_samples:
         n = min(per, n_samples - done)
-        S, _, _, _ = R.advance_samples(st, n)
+        S, _, _, _ = run.advance_samples(st, n)
         S_parts.append(S.copy())
         done += n
-        E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+        engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
         flow_t.append(done * dt)
         flow.append(flow_energy_ratio(st.pos, st.vel, ph.L, flow_cells))
     S = np.concatenate(S_parts)
     t = dt * np.arange(1, S.shape[0] + 1)
-    T = (S[:, E.S_TX] + S[:, E.S_TY] + S[:, E.S_TZ]) / 3.0
-    tau = 2.0 * np.cumsum(S[:, E.S_NPP]) / N
+    T = (S[:, engine.S_TX] + S[:, engine.S_TY] + S[:, engine.S_TZ]) / 3.0
+    tau = 2.0 * np.cumsum(S[:, engine.S_NPP]) / N
     return dict(e_p=e_p, t=t, T=T, tau=tau, omega0=omega0, t0=t0, flow_t=np.array(flow_t),
-                flow=np.array(flow), n_guard=int(st.C[E.C_GUARD_TC]), n_pp=int(st.C[E.C_PP]))
+                flow=np.array(flow), n_guard=int(st.C[engine.C_GUARD_TC]), n_pp=int(st.C[engine.C_PP]))
 
 
 def haff_deviations(runs, e_ref=None):

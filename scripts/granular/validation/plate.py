@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 from ..params import Physics, RunControl
 from .common import NO_DIAG, check, checks_dataset, engine_plate_health, plate_contact_checks
 
@@ -39,22 +39,22 @@ def engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=1.0, per_flight=64, max_sa
     Returns (t, v_out, n_missed): impact times and take-off velocities, read from the particle's
     clock and velocity after each impact (samples every ``1/(per_flight f)`` stop the loop; an
     interval with two impacts loses one, counted in ``n_missed``, and ends the record)."""
-    from .. import run as R
+    from .. import run
     ph = Physics(N=1, r_p=r_p, L=L, e_p=1.0, e_w=1.0, drive="sine", f=f, a=a, g=g, boundary="box")
     dt = 1.0 / (per_flight * f)
     ctrl = RunControl(dt_sample=dt, seed=0, t_c=0.0, v_stick=0.0, progress_s=0.0)
     pos = np.array([[0.5 * L, 0.5 * L, z0]])
     vel = np.array([[0.0, 0.0, v0]])
-    st = R.make_state(ph, ctrl, NO_DIAG, pos=pos, vel=vel)
+    st = run.make_state(ph, ctrl, NO_DIAG, pos=pos, vel=vel)
     ts, vs = [], []
     missed = 0
     last = 0
     max_samples = max_samples or int(50 * per_flight * (n_bounces + 10))
     k = 0
     while len(ts) < n_bounces and k < max_samples:
-        R.advance_samples(st, 1)
+        run.advance_samples(st, 1)
         k += 1
-        c = int(st.C[E.C_PLATE])
+        c = int(st.C[engine.C_PLATE])
         if c == last + 1:
             ts.append(float(st.tp[0]))
             vs.append(float(st.vel[0, 2]))
@@ -62,7 +62,7 @@ def engine_impacts(z0, v0, r_p, a, f, g, n_bounces, L=1.0, per_flight=64, max_sa
             missed += c - last
             break
         last = c
-    if st.C[E.C_WALL] or st.C[E.C_GUARD_STICK] or st.C[E.C_PLATE_FIX]:
+    if st.C[engine.C_WALL] or st.C[engine.C_GUARD_STICK] or st.C[engine.C_PLATE_FIX]:
         raise RuntimeError(f"single-ball run hit a wall or a guard: C = {st.C.tolist()}")
     if health is not None:
         health["snap_max"], health["n_cap"] = engine_plate_health(st)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 
 
 def ks_normal(v, T):
@@ -80,9 +80,9 @@ def profile_test(prof_batches, ref_bins, groups, cols):
     d, rel = [], []
     for cc in cols:
         for g in groups:
-            n = pr[:, g, E.PR_N].sum(axis=1)
+            n = pr[:, g, engine.PR_N].sum(axis=1)
             T = sum(pr[:, g, c].sum(axis=1) for c in cc) / (len(cc) * n)
-            ref = (pr[:, g, E.PR_N] * ref_bins[g]).sum(axis=1) / n
+            ref = (pr[:, g, engine.PR_N] * ref_bins[g]).sum(axis=1) / n
             d.append(T - ref)
             rel.append(abs(T.mean() / ref.mean() - 1.0))
     F, k, dof, p = max_t_test(np.stack(d, axis=1))
@@ -94,9 +94,9 @@ def isotropy_test(prof_batches, groups):
     pr = np.asarray(prof_batches, dtype=float)
     d, rel = [], []
     for g in groups:
-        n = pr[:, g, E.PR_N].sum(axis=1)
-        tz = pr[:, g, E.PR_VZ2].sum(axis=1) / n
-        txy = 0.5 * (pr[:, g, E.PR_VX2].sum(axis=1) + pr[:, g, E.PR_VY2].sum(axis=1)) / n
+        n = pr[:, g, engine.PR_N].sum(axis=1)
+        tz = pr[:, g, engine.PR_VZ2].sum(axis=1) / n
+        txy = 0.5 * (pr[:, g, engine.PR_VX2].sum(axis=1) + pr[:, g, engine.PR_VY2].sum(axis=1)) / n
         d.append(tz - txy)
         rel.append(abs(tz.mean() / txy.mean() - 1.0))
     F, k, dof, p = max_t_test(np.stack(d, axis=1))

@@ -7,30 +7,30 @@ import statistics
 
 import numpy as np
 
-from .. import engine as E
+from .. import engine
 from ..params import Diagnostics, Physics, RunControl
 
 
 def loop_rates(st, n_samples, repeats):
     """Median collisions/s, events/s and simulated s per CPU s over ``repeats`` stretches of
     ``n_samples`` samples (CPU time of the event loop)."""
-    from .. import run as R
+    from .. import run
     coll, ev, sim = [], [], []
     for _ in range(repeats):
         c0 = st.C.copy()
-        _, _, _, cpu = R.advance_samples(st, n_samples)
+        _, _, _, cpu = run.advance_samples(st, n_samples)
         d = st.C - c0
-        ncol = d[E.C_PP] + d[E.C_WALL] + d[E.C_PLATE]
+        ncol = d[engine.C_PP] + d[engine.C_WALL] + d[engine.C_PLATE]
         coll.append(ncol / cpu)
-        ev.append(d[E.C_EVENTS] / cpu)
-        sim.append(n_samples * st.P[E.P_DT] / cpu)
+        ev.append(d[engine.C_EVENTS] / cpu)
+        sim.append(n_samples * st.P[engine.P_DT] / cpu)
     return statistics.median(coll), statistics.median(ev), statistics.median(sim)
 
 
 def periodic(N, phi, repeats, n_coll_target):
     """Rates of the elastic periodic gas of N spheres (r = 0.5) at solid fraction phi, each
     stretch ~``n_coll_target`` collisions, after melting the initial lattice."""
-    from .. import run as R
+    from .. import run
     r = 0.5
     L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
     ph = Physics(N=N, r_p=r, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0, boundary="periodic")
@@ -39,12 +39,12 @@ def periodic(N, phi, repeats, n_coll_target):
     n = N / L ** 3
     omega = 4 * math.sqrt(math.pi) * n * (2 * r) ** 2 * chi      # Enskog rate at T = 1
     dt = 4.0 / omega
-    st = R.make_state(ph, RunControl(dt_sample=dt, seed=1, T0=1.0), Diagnostics(profiles=False, budget=False))
-    R.advance_samples(st, max(5, int(2 * 3 / (omega * dt))))     # melt the lattice: ~3 coll/particle
+    st = run.make_state(ph, RunControl(dt_sample=dt, seed=1, T0=1.0), Diagnostics(profiles=False, budget=False))
+    run.advance_samples(st, max(5, int(2 * 3 / (omega * dt))))     # melt the lattice: ~3 coll/particle
     n_samples = max(5, int(n_coll_target / (0.5 * N * omega * dt)))
     c, e, _ = loop_rates(st, n_samples, repeats)
     return {"N": N, "phi": phi, "collisions_per_s": c, "events_per_s": e,
-            "us_per_collision": 1e6 / c, "cells_per_side": int(st.I[E.I_NCX])}
+            "us_per_collision": 1e6 / c, "cells_per_side": int(st.I[engine.I_NCX])}
 
 
 def scene_speed(cfg, periodic_bench=periodic):

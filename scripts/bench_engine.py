@@ -17,7 +17,7 @@ import platform
 import statistics
 import sys
 
-from granular import run as R
+from granular import run
 from granular.params import Diagnostics, Physics, RunControl
 from granular.validation.speed import loop_rates, periodic  # shared with the speed scene
 
@@ -25,9 +25,9 @@ from granular.validation.speed import loop_rates, periodic  # shared with the sp
 def fig1a(repeats, t_each):
     ph = Physics()     # the Fig. 1a scene: sine, f = 72.648 Hz, a = 1 mm, N = 50, e_p = 0.9, e_w = 1
     ctrl = RunControl(dt_sample=1e-3, seed=1)
-    st = R.make_state(ph, ctrl, Diagnostics(profiles=True, z_max=0.2, budget=True))
-    R.advance_samples(st, 10000)                  # warm-up: 10 s
-    R.rebase(st, ph)
+    st = run.make_state(ph, ctrl, Diagnostics(profiles=True, z_max=0.2, budget=True))
+    run.advance_samples(st, 10000)                  # warm-up: 10 s
+    run.rebase(st, ph)
     c, e, s = loop_rates(st, int(t_each / 1e-3), repeats)
     return {"collisions_per_s": c, "events_per_s": e, "sim_s_per_cpu_s": s}
 
@@ -38,9 +38,9 @@ def first_collision_latency(repeats=3):
     import subprocess
     import time as _time
     code = ("import time; t0 = time.time()\n"
-            "from granular import run as R; from granular.params import *\n"
-            "st = R.make_state(Physics(), RunControl(dt_sample=1e-5, t_sample=1.0), Diagnostics()); "
-            "n = 0\nwhile st.C[1] + st.C[2] + st.C[3] == 0 and n < 10**5: R.advance_samples(st, 1); n += 1\n"
+            "from granular import run; from granular.params import *\n"
+            "st = run.make_state(Physics(), RunControl(dt_sample=1e-5, t_sample=1.0), Diagnostics()); "
+            "n = 0\nwhile st.C[1] + st.C[2] + st.C[3] == 0 and n < 10**5: run.advance_samples(st, 1); n += 1\n"
             "print(time.time() - t0, int(st.C[1] + st.C[2] + st.C[3]))")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(os.path.abspath(__file__)),
                                                         os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
@@ -57,7 +57,7 @@ def main(argv=None):
     p.add_argument("--out", required=True)
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats (CI smoke run)")
     a = p.parse_args(argv)
-    R.warm_jit()
+    run.warm_jit()
     reps = 2 if a.quick else 5
     res = {"machine": platform.machine(), "python": platform.python_version(), "cpu_count": os.cpu_count()}
     res["jit_warm_cache"] = first_collision_latency()

@@ -5,16 +5,16 @@ By hand: python scripts/plot_error_vs_runtime.py [configfile=...]   (mocks rule 
 """
 from _helpers import run
 from granular import precision
-from granular import figures as F
+from granular import figures
 
 
 def main(snakemake, log):
     scene_runs, out = snakemake.params.scene_runs, snakemake.output
     paths = sorted({p for ps in scene_runs.values() for p in ps})
-    runs = dict(zip(paths, F.open_all(paths)))
-    (acc,) = F.open_all([snakemake.input.accuracy])
+    runs = dict(zip(paths, figures.open_all(paths)))
+    (acc,) = figures.open_all([snakemake.input.accuracy])
     d = precision.error_vs_runtime_data(scene_runs, runs, acc, snakemake.params.points_per_decade)
-    F.save(d, out.pdf, out.png, out.data, precision.plot_error_vs_runtime)
+    figures.save(d, out.pdf, out.png, out.data, precision.plot_error_vs_runtime)
     for s in d["scene"].values:
         e = d.sel(scene=s)
         log(f"{s}: {e['run_key'].item()} stop={e['stop_reason'].item()} "

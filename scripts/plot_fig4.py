@@ -3,12 +3,12 @@
 By hand: python scripts/plot_fig4.py [configfile=...]   (mocks rule ``fig4``, scripts/_helpers.py)
 """
 from _helpers import run, save_figure
-from granular import figures as F
+from granular import figures
 
 
 def main(snakemake, log):
-    (sc,), (th,) = F.open_all(snakemake.input.scenes), F.open_all(snakemake.input.theory)
-    d = save_figure(snakemake, F.fig4_data(sc, th), F.plot_fig4)
+    (sc,), (th,) = figures.open_all(snakemake.input.scenes), figures.open_all(snakemake.input.theory)
+    d = save_figure(snakemake, figures.fig4_data(sc, th), figures.plot_fig4)
     log(f"fig4: T_xy peak at N = {float(d['N_peak_theory'])} (theory), {float(d['N_peak_md'])} (MD)")
 
 

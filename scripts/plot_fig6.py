@@ -6,14 +6,14 @@ deviations from the MD.
 By hand: python scripts/plot_fig6.py [configfile=...]   (mocks rule ``fig6``, scripts/_helpers.py)
 """
 from _helpers import run, save_figure
-from granular import figures as F
+from granular import figures
 
 
 def main(snakemake, log):
     from granular.theory import CORRECTIONS, fluxes
-    (sc,), (th,) = F.open_all(snakemake.input.scenes), F.open_all(snakemake.input.theory)
-    d = save_figure(snakemake, F.fig6_data(sc, th, fluxes, CORRECTIONS), F.plot_fig6)
-    for q in F.FLUXES:
+    (sc,), (th,) = figures.open_all(snakemake.input.scenes), figures.open_all(snakemake.input.theory)
+    d = save_figure(snakemake, figures.fig6_data(sc, th, fluxes, CORRECTIONS), figures.plot_fig6)
+    for q in figures.FLUXES:
         log(f"fig6 {q} ratio, last step: {d[f'{q}_ratio'].isel(step=-1).values.round(3).tolist()}")
 
 

@@ -6,7 +6,7 @@ By hand: python scripts/plot_validation.py [configfile=...]   (mocks the rule, s
 from pathlib import Path
 
 from _helpers import run
-from granular import validation as V
+from granular import validation
 from granular.figures import open_all
 from granular.io import git_commit
 
@@ -18,16 +18,16 @@ def main(snakemake, log):
     scene_files, out = list(snakemake.input.scenes), snakemake.output
     datasets = dict(zip([Path(p).stem for p in scene_files], open_all(scene_files)))
     speed = open_all([snakemake.input.speed[0]])[0] if len(snakemake.input.speed) else None
-    fig = V.plot_validation(datasets)
+    fig = validation.plot_validation(datasets)
     fig.savefig(out.pdf)
     fig.savefig(out.png, dpi=150)
     plt.close(fig)
-    text = V.validation_markdown(datasets, speed)
+    text = validation.validation_markdown(datasets, speed)
     versions = {k: v for ds in datasets.values() for k, v in ds.attrs.items() if k.endswith("version")}
     text += (f"\nProvenance: git {git_commit()}; "
              + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())) + "\n")
     Path(out.md).write_text(text)
-    n = sum(len(V.read_checks(ds)) for ds in datasets.values())
+    n = sum(len(validation.read_checks(ds)) for ds in datasets.values())
     log(f"validation: {n} checks from {len(datasets)} scenes -> {out.pdf}, {out.md}")
 
 

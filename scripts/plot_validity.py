@@ -4,14 +4,15 @@ the held-out scenes (validity_*), with the Knudsen points (few pair collisions b
 By hand: python scripts/plot_validity.py [configfile=...]   (mocks rule ``validity``, scripts/_helpers.py)
 """
 from _helpers import run, save_figure
-from granular import figures as F
+from granular import figures
 
 
 def main(snakemake, log):
     scenes = snakemake.input.scenes
-    names = [F.scene_name(p) for p in scenes]
-    d = save_figure(snakemake, F.validity_data(F.open_all(scenes), F.open_all(snakemake.input.theory), names),
-                    F.plot_validity)
+    names = [figures.scene_name(p) for p in scenes]
+    d = save_figure(snakemake,
+                    figures.validity_data(figures.open_all(scenes), figures.open_all(snakemake.input.theory), names),
+                    figures.plot_validity)
     if snakemake.output.get("md"):
         from granular.io import write_text
         from granular.summary import validity_markdown

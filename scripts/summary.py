@@ -5,7 +5,7 @@ By hand: python scripts/summary.py [configfile=...]   (mocks rule ``summary``, s
 from pathlib import Path
 
 from _helpers import run
-from granular import summary as S
+from granular import summary
 from granular.figures import open_all
 from granular.io import provenance
 
@@ -15,9 +15,9 @@ def main(snakemake, log):
     csv, md = snakemake.output.csv, snakemake.output.md
     sc = dict(zip([Path(p).stem for p in scenes], open_all(scenes)))
     figs = dict(zip([Path(p).stem for p in figures], open_all(figures)))
-    df = S.table(sc, S.theory_point)
-    S.write_csv(df, csv, provenance())
-    text = S.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05), scenes=sc)
+    df = summary.table(sc, summary.theory_point)
+    summary.write_csv(df, csv, provenance())
+    text = summary.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05), scenes=sc)
     Path(md).parent.mkdir(parents=True, exist_ok=True)
     Path(md).write_text(text)
     log(f"summary: {len(df)} MD points -> {csv}, {md}")

@@ -11,7 +11,7 @@ import warnings
 import numpy as np
 import xarray as xr
 from _helpers import run
-from granular import theory as T
+from granular import theory
 from granular.io import provenance
 
 THETAS = np.array([1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.75, 0.9, 0.99, 0.999999, 1.0, 1.01, 1.2, 1.5])
@@ -19,13 +19,13 @@ E_PS = (0.3, 0.9)
 
 
 def methods():
-    m = {"closed_form": lambda th, e: (float(T.F(th, e)), float(T.G(th)))}
+    m = {"closed_form": lambda th, e: (float(theory.F(th, e)), float(theory.G(th)))}
     for n in (4, 8, 16, 32):
-        m[f"gauss_legendre_1d_n{n}"] = (lambda n: lambda th, e: T.FG_gauss_legendre(th, e, n))(n)
+        m[f"gauss_legendre_1d_n{n}"] = (lambda n: lambda th, e: theory.FG_gauss_legendre(th, e, n))(n)
     for n in (8, 16, 32, 64):
-        m[f"gauss_laguerre_2d_n{n}"] = (lambda n: lambda th, e: T.FG_gauss_laguerre(th, e, n))(n)
-    m["adaptive_quad_1d"] = lambda th, e: T.FG_adaptive_1d(th, e)
-    m["adaptive_quad_2d"] = lambda th, e: T.FG_adaptive_2d(th, e)
+        m[f"gauss_laguerre_2d_n{n}"] = (lambda n: lambda th, e: theory.FG_gauss_laguerre(th, e, n))(n)
+    m["adaptive_quad_1d"] = lambda th, e: theory.FG_adaptive_1d(th, e)
+    m["adaptive_quad_2d"] = lambda th, e: theory.FG_adaptive_2d(th, e)
     return m
 
 
@@ -50,9 +50,9 @@ def main(snakemake, log):
     repeats = 3 if snakemake.params.quick else 7
     log(f"theory_accuracy: {repeats} repeats -> {out}")
     warnings.simplefilter("ignore")
-    ref = {(th, e): tuple(float(v) for v in T.FG_mp(th, e)) for th in THETAS for e in E_PS}
+    ref = {(th, e): tuple(float(v) for v in theory.FG_mp(th, e)) for th in THETAS for e in E_PS}
     # the reference closed form against mpmath quadrature of the reduced 1-D integrals
-    ref_check = max(abs(float(T.FG_mp(th, e)[i] / T.FG_mp_quad(th, e)[i]) - 1)
+    ref_check = max(abs(float(theory.FG_mp(th, e)[i] / theory.FG_mp_quad(th, e)[i]) - 1)
                     for th in (1e-6, 0.1, 0.5, 0.9, 1.2, 1.5) for e in E_PS for i in (0, 1))
     names, errF, errG, times = [], [], [], []
     for name, fn in methods().items():
@@ -64,7 +64,7 @@ def main(snakemake, log):
         names.append(name), errF.append(eF), errG.append(eG), times.append(t)
     # the closed form is vectorised: cost per theta when called on 10^4 values at once
     big = np.geomspace(1e-6, 1.5, 10_000)
-    t = median_time(lambda: (T.F(big, 0.9), T.G(big)), [()], repeats) / big.size
+    t = median_time(lambda: (theory.F(big, 0.9), theory.G(big)), [()], repeats) / big.size
     names.append("closed_form_vectorised_1e4"), errF.append(errF[0]), errG.append(errG[0]), times.append(t)
     ds = xr.Dataset(
         {"max_rel_error": ("method", np.maximum(errF, errG)),
@@ -79,7 +79,7 @@ def main(snakemake, log):
     ds["method"].attrs.update(long_name="evaluation method of the collision integrals")
     ds.attrs.update(theta_grid=THETAS, e_p_values=np.array(E_PS), reference="closed form in mpmath, 50 digits",
                     reference_vs_mpmath_quadrature=ref_check, **provenance())
-    T.write_dataset(ds, out)
+    theory.write_dataset(ds, out)
     print(f"reference check (mpmath closed form vs mpmath quadrature): {ref_check:.1e}")
     print(f"{'method':26s} {'max rel err F':>14s} {'max rel err G':>14s} {'time/eval [s]':>14s}")
     for n, f_, g_, t in zip(names, errF, errG, times):

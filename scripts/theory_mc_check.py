@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import xarray as xr
-from granular import theory as T
+from granular import theory
 
 CASES = [(1.0, 0.5), (0.796, 0.9), (0.5, 0.9), (0.2, 0.3), (0.05, 0.0), (1e-3, 0.5), (1.3, 0.7), (0.9, 0.99)]
 
@@ -25,7 +25,7 @@ def main(argv=None):
     rows = []
     for k, (th, e) in enumerate(CASES):
         t0 = time.time()
-        r = T.mc_collision_fluxes(th, e, int(a.samples), seed=a.seed + k)
+        r = theory.mc_collision_fluxes(th, e, int(a.samples), seed=a.seed + k)
         r["cpu_s"] = time.time() - t0
         rows.append(r)
         print(f"theta={th:<6g} e_p={e:<5g} Q_z: {r['ratio_Qz']:.5f} +- {r['ratio_Qz_err']:.5f}   "
@@ -46,7 +46,7 @@ def main(argv=None):
     ds["e_p"].attrs.update(units="1", long_name="particle-particle restitution coefficient")
     ds["case"].attrs.update(long_name="case index")
     ds.attrs.update(samples_per_case=int(a.samples), seed=a.seed, Conventions="CF-1.8")
-    T.write_dataset(ds, a.out)
+    theory.write_dataset(ds, a.out)
     print(f"wrote {a.out}")
     return 0
 

@@ -7,7 +7,7 @@ By hand: python scripts/validate.py [vscene=haff] [configfile=...]   (mocks rule
 the speed scene's rule is ``validation_speed``)
 """
 from _helpers import run
-from granular import validation as V
+from granular import validation
 from granular.io import provenance, write_netcdf
 
 
@@ -17,13 +17,13 @@ def main(snakemake, log):
     scene, settings = snakemake.params.scene, dict(snakemake.params.settings)
     log(f"validation scene {scene}: {settings}")
     if scene == "speed":
-        ds = V.scene_speed(settings)
+        ds = validation.scene_speed(settings)
         for phi, c in zip(ds["phi"].values, ds["collisions_per_s"].values):
             log(f"  N = {ds.attrs['N']}, phi = {phi:g}: {c:.4g} collisions/s")
     else:
-        ds = V.SCENES[scene](settings)
-        for c in V.read_checks(ds):
-            log(f"  {V.status(c)}  {c['name']}: {c['value']:.4g} ({c['op']} {c['tolerance']:g})")
+        ds = validation.SCENES[scene](settings)
+        for c in validation.read_checks(ds):
+            log(f"  {validation.status(c)}  {c['name']}: {c['value']:.4g} ({c['op']} {c['tolerance']:g})")
     ds.attrs.update(scene=scene, **provenance(), engine_version=snakemake.params.code_version,
                     validation_version=snakemake.params.validation_version)
     write_netcdf(ds, snakemake.output[0])

@@ -14,7 +14,7 @@ from granular import workflow as wf
 from snakemake_log import parse_jobs
 
 sys.path.insert(0, str(ROOT / "tests" / "cluster"))
-import check_slurm_run as C  # noqa: E402  (tests/cluster/check_slurm_run.py, the live-SLURM checks)
+import check_slurm_run  # noqa: E402  (tests/cluster/check_slurm_run.py, the live-SLURM checks)
 
 pytestmark = pytest.mark.slurm
 
@@ -152,17 +152,17 @@ def test_compare_datasets_is_value_for_value_but_ignores_timing():
     a = _ds()
     b = _ds(created="later", cpu_time_s=2.0, slurm_job_id="5")
     b["trace_cpu_time"] = ("trace", np.array([9.0, 9.0]))
-    assert C.compare_datasets(a, b) == []                             # NaN == NaN, clocks ignored
+    assert check_slurm_run.compare_datasets(a, b) == []                             # NaN == NaN, clocks ignored
     c = _ds(theta=0.5 + 1e-16 * 4)
-    assert any("theta differs" in p for p in C.compare_datasets(a, c))  # one ulp-scale change is caught
-    assert any("seed" in p for p in C.compare_datasets(a, _ds(seed=8)))
+    assert any("theta differs" in p for p in check_slurm_run.compare_datasets(a, c))  # one ulp-scale change is caught
+    assert any("seed" in p for p in check_slurm_run.compare_datasets(a, _ds(seed=8)))
     d = _ds()
     d["extra"] = ((), 1.0)
-    assert any("variables differ" in p for p in C.compare_datasets(a, d))
+    assert any("variables differ" in p for p in check_slurm_run.compare_datasets(a, d))
     e = _ds(cost_event_loop_cpu_s=3.0)                                  # a run's cost breakdown is a clock
     e["cost_jit_cpu_s"] = ((), 0.5)
-    assert C.compare_datasets(_ds(cost_event_loop_cpu_s=1.0), e) == []
-    assert any("costly" in p for p in C.compare_datasets(_ds(costly=1), _ds(costly=2)))   # only the prefix
+    assert check_slurm_run.compare_datasets(_ds(cost_event_loop_cpu_s=1.0), e) == []
+    assert any("costly" in p for p in check_slurm_run.compare_datasets(_ds(costly=1), _ds(costly=2)))   # only the prefix
 
 
 @pytest.mark.unit
@@ -170,9 +170,9 @@ def test_compare_trees_needs_the_slurm_job_ids(tmp_path):
     for side, jid in (("local", None), ("slurm", "12")):
         (tmp_path / side / "runs").mkdir(parents=True)
         _ds(**({"slurm_job_id": jid} if jid else {})).to_netcdf(tmp_path / side / "runs/a.nc")
-    problems, n = C.compare_trees(tmp_path / "local", tmp_path / "slurm", {"12"})
+    problems, n = check_slurm_run.compare_trees(tmp_path / "local", tmp_path / "slurm", {"12"})
     assert problems == [] and n == 1
-    problems, _ = C.compare_trees(tmp_path / "local", tmp_path / "slurm", {"13"})
+    problems, _ = check_slurm_run.compare_trees(tmp_path / "local", tmp_path / "slurm", {"13"})
     assert any("not a job of this run" in p for p in problems)
 
 
@@ -205,8 +205,8 @@ JOBCOMP = ("JobId=34 UserId=root(0) Name=b8a5 JobState=COMPLETED Partition=test\
 
 @pytest.mark.unit
 def test_through_slurm_accepts_a_clean_run():
-    assert [j["rule"] for j in C.parse_jobs(MAIN_LOG)] == ["simulate", "theory", "all"]
-    assert C.check_through_slurm(MAIN_LOG, SLURM_LOGS, JOBCOMP) == []
+    assert [j["rule"] for j in check_slurm_run.parse_jobs(MAIN_LOG)] == ["simulate", "theory", "all"]
+    assert check_slurm_run.check_through_slurm(MAIN_LOG, SLURM_LOGS, JOBCOMP) == []
 
 
 @pytest.mark.unit
@@ -221,5 +221,5 @@ def test_through_slurm_accepts_a_clean_run():
 ], ids=["job-not-in-slurm", "slurm-failed", "log-incomplete", "foreign-log", "local-job-with-output"])
 def test_through_slurm_catches(break_it, expect):
     m, s, j = break_it(MAIN_LOG, dict(SLURM_LOGS), JOBCOMP)
-    problems = C.check_through_slurm(m, s, j)
+    problems = check_slurm_run.check_through_slurm(m, s, j)
     assert any(expect in p for p in problems), problems

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granular import corrections as C
-from granular import theory as T
+from granular import corrections
+from granular import theory
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 FIG4 = dict(r_p=1.18e-3, L=4.8e-2, e_p=0.95, e_w=0.95, drive="triangle", a=1e-3, f=30.0)
@@ -25,59 +25,59 @@ KINETIC_FIG4 = {5: (0.10950421364856243, 3.1520985008529543), 50: (0.19478842982
 @pytest.mark.unit
 @pytest.mark.parametrize("N", sorted(PAPER_FIG4))
 def test_paper_model_bit_identical(N):
-    r = T.solve(N, **FIG4)
+    r = theory.solve(N, **FIG4)
     assert (r.T_xy, r.T_z) == PAPER_FIG4[N]
-    r2 = T.solve(N, **FIG4, model="paper")
+    r2 = theory.solve(N, **FIG4, model="paper")
     assert (r2.T_xy, r2.T_z) == PAPER_FIG4[N]
 
 
 @pytest.mark.unit
 @pytest.mark.parametrize("N", sorted(KINETIC_FIG4))
 def test_kinetic_model_is_qin_kinetic(N):
-    for r in (T.solve(N, **FIG4, model="kinetic"), T.solve(N, **FIG4, qin_model="kinetic"),
-              T.solve(N, **FIG4, model="corrected", corrections=["kinetic_flux"])):
+    for r in (theory.solve(N, **FIG4, model="kinetic"), theory.solve(N, **FIG4, qin_model="kinetic"),
+              theory.solve(N, **FIG4, model="corrected", corrections=["kinetic_flux"])):
         assert (r.T_xy, r.T_z) == KINETIC_FIG4[N]
 
 
 @pytest.mark.unit
 def test_fig4_printed_values():
-    r = T.solve(50, **FIG4)
+    r = theory.solve(50, **FIG4)
     assert round(r.T_xy, 5) == 0.16513 and round(r.T_z, 5) == 0.32112
 
 
 @pytest.mark.unit
 def test_fluxes_paper_default_unchanged():
-    a = T.fluxes(0.18, 0.42, 50, **FIG4)
-    b = T.fluxes(0.18, 0.42, 50, **FIG4, model="paper", corrections=None)
+    a = theory.fluxes(0.18, 0.42, 50, **FIG4)
+    b = theory.fluxes(0.18, 0.42, 50, **FIG4, model="paper", corrections=None)
     assert a == b
-    c = T.fluxes(0.18, 0.42, 50, **FIG4, model="corrected", corrections=[])
+    c = theory.fluxes(0.18, 0.42, 50, **FIG4, model="corrected", corrections=[])
     assert all(float(a[k]) == c[k] for k in a)
 
 
 @pytest.mark.unit
 def test_names_and_errors():
-    assert list(T.CORRECTIONS) == list(C.CORRECTIONS)
-    assert all(isinstance(v, str) and v for v in T.CORRECTIONS.values())
-    v = C.variant_names()
+    assert list(theory.CORRECTIONS) == list(corrections.CORRECTIONS)
+    assert all(isinstance(v, str) and v for v in theory.CORRECTIONS.values())
+    v = corrections.variant_names()
     assert v[:3] == ["paper", "kinetic", "corrected"]
-    assert v[-1] == "paper+" + "+".join(T.CORRECTIONS)
-    assert C.parse_variant(v[-1]) == ("corrected", tuple(T.CORRECTIONS))
-    with pytest.raises(T.ParameterError):
-        T.solve(50, **FIG4, model="corrected", corrections=["no_such"])
-    with pytest.raises(T.ParameterError):
-        T.solve(50, **FIG4, model="bogus")
-    with pytest.raises(T.ParameterError):
-        T.solve(50, **FIG4, model="paper", corrections=["enskog"])
+    assert v[-1] == "paper+" + "+".join(theory.CORRECTIONS)
+    assert corrections.parse_variant(v[-1]) == ("corrected", tuple(theory.CORRECTIONS))
+    with pytest.raises(theory.ParameterError):
+        theory.solve(50, **FIG4, model="corrected", corrections=["no_such"])
+    with pytest.raises(theory.ParameterError):
+        theory.solve(50, **FIG4, model="bogus")
+    with pytest.raises(theory.ParameterError):
+        theory.solve(50, **FIG4, model="paper", corrections=["enskog"])
     # order of the given names does not matter: CORRECTIONS order is used
-    assert C.check_corrections(["enskog", "kinetic_flux"]) == ("kinetic_flux", "enskog")
+    assert corrections.check_corrections(["enskog", "kinetic_flux"]) == ("kinetic_flux", "enskog")
 
 
 @pytest.mark.unit
 @pytest.mark.parametrize("N", [20, 50, 200])
 def test_corrected_solution_balances_corrected_fluxes(N):
-    r = T.solve(N, **FIG4, model="corrected")
+    r = theory.solve(N, **FIG4, model="corrected")
     assert r.converged and r.residual < 1e-9
-    q = T.fluxes(r.T_xy, r.T_z, N, **FIG4, model="corrected")
+    q = theory.fluxes(r.T_xy, r.T_z, N, **FIG4, model="corrected")
     assert abs(q["Q_in"] - q["Q_pp"] - q["Q_w"]) / q["Q_in"] < 1e-9
     assert abs(q["Q_in"] - q["Q_z"]) / q["Q_in"] < 1e-9
 
@@ -99,10 +99,10 @@ def test_cli_models():
     k = json.loads(_cli(*SOLVE, "--model", "kinetic").stdout)
     assert (k["T_xy"], k["T_z"]) == KINETIC_FIG4[50]
     c = json.loads(_cli(*SOLVE, "--model", "corrected").stdout)
-    r = T.solve(50, **FIG4, model="corrected")
+    r = theory.solve(50, **FIG4, model="corrected")
     assert (c["T_xy"], c["T_z"]) == (r.T_xy, r.T_z)
     s = json.loads(_cli(*SOLVE, "--model", "corrected", "--corrections", "kinetic_flux,plate_momentum").stdout)
-    r = T.solve(50, **FIG4, model="corrected", corrections=["kinetic_flux", "plate_momentum"])
+    r = theory.solve(50, **FIG4, model="corrected", corrections=["kinetic_flux", "plate_momentum"])
     assert (s["T_xy"], s["T_z"]) == (r.T_xy, r.T_z)
     bad = _cli(*SOLVE, "--model", "corrected", "--corrections", "kinetic_flux,nope")
     assert bad.returncode == 2 and "corrections" in bad.stderr
@@ -112,7 +112,7 @@ def test_cli_models():
 def test_cli_list_and_help():
     out = _cli("--list-corrections")
     lines = out.stdout.strip().splitlines()
-    assert [ln.split("\t")[0] for ln in lines] == list(T.CORRECTIONS)
+    assert [ln.split("\t")[0] for ln in lines] == list(theory.CORRECTIONS)
     h = _cli("solve", "--help").stdout
     for opt in ("--N", "--r-p", "--L", "--e-p", "--e-w", "--drive", "--f", "--a", "--g", "--psi-model",
                 "--model", "--corrections", "--json"):
@@ -123,9 +123,9 @@ def test_cli_list_and_help():
 
 @pytest.mark.unit
 def test_grid_variants():
-    ds = T.theory_grid(models=["paper", "corrected"], N=[20, 50], **{k: [v] for k, v in FIG4.items()})
-    assert list(ds.variant.values) == C.variant_names()
-    base = T.theory_grid(N=[20, 50], **{k: [v] for k, v in FIG4.items()})
+    ds = theory.theory_grid(models=["paper", "corrected"], N=[20, 50], **{k: [v] for k, v in FIG4.items()})
+    assert list(ds.variant.values) == corrections.variant_names()
+    base = theory.theory_grid(N=[20, 50], **{k: [v] for k, v in FIG4.items()})
     assert "variant" not in base.dims
     for k in ("T_xy", "T_z"):
         assert np.array_equal(ds[k].values, base[k].values)
@@ -189,20 +189,20 @@ def _plate_mc(drive, T_z, u_af, n, seed):
 def test_plate_moments_and_kinetic_flux_against_monte_carlo(drive, gamma):
     """M/T_z, hits per arrival (plate_momentum) and the energy input with the kinetic flux
     n(0) sqrt(T_z/2pi) (kinetic_flux: sqrt(2) x eq. 13) against the independent plate Monte Carlo."""
-    u = T.plate_speed(drive, 1.0, 1.0)
+    u = theory.plate_speed(drive, 1.0, 1.0)
     T_z = 0.5 * (gamma * u) ** 2
     mc = _plate_mc(drive, T_z, u, 12000 if drive == "triangle" else 5000, seed=7)
     flux = math.sqrt(T_z / (2 * math.pi))
-    Mt, H = C.plate_moments(gamma, drive)
+    Mt, H = corrections.plate_moments(gamma, drive)
     m, dm = mc["mom"]
     assert abs(m * flux / T_z - Mt) < 4 * dm * flux / T_z + 2e-3 * Mt
     h, dh = mc["hits"]
     assert abs(h - H) < 4 * dh + 2e-3
     # kinetic plate flux: Q_in = N g <gain> flux / T_z (n(0) = N g/(L^2 T_z)); eq. (13) with sqrt(2)
     e, de = mc["gain"]
-    q_kin = float(T.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0, qin_model="kinetic"))
+    q_kin = float(theory.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0, qin_model="kinetic"))
     assert abs(e * flux / T_z - q_kin) < 4 * de * flux / T_z + 2e-3 * q_kin
-    q_pap = float(T.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0))
+    q_pap = float(theory.Q_in(T_z, 1, drive, 1.0, 1.0, g=1.0))
     assert abs(e * flux / T_z / q_pap - math.sqrt(2)) < 4 * de / e * math.sqrt(2) + 3e-3   # kinetic = sqrt(2) x eq. 13
 
 
@@ -211,11 +211,11 @@ def test_plate_momentum_limits():
     # large gamma: M/T_z = 1 + <V_b^2>/T_z = 1 + 2/gamma^2 (both drives: <V_b^2> = u^2), ~one hit per arrival
     for drive in ("triangle", "sine"):
         for gm in (20.0, 60.0):
-            Mt, H = C.plate_moments(gm, drive)
+            Mt, H = corrections.plate_moments(gm, drive)
             assert abs(Mt - (1 + 2 / gm**2)) < 5e-6 and 0 < H - 1 < 1.0 / gm**2   # re-hits: O(gamma^-2)
     # triangle closed forms against the numerical ballistic model of theory.py (extra moments)
     y = np.array([0.3, 1.5, 2.5, 3.5])
-    _, J, P, Hh = T.plate_flux_integrals(4 * y, "triangle", extra=True)
+    _, J, P, Hh = theory.plate_flux_integrals(4 * y, "triangle", extra=True)
     assert np.allclose(P / J / 4, [2 * 1.3, (1.5**2 + 6 - 1) / 1.5, (3 * 2.5**2 - 15 + 11) / 2.5, 2 * (3.5**2 + 1) / 3.5],
                        rtol=1e-10)
     assert np.allclose(Hh / J, [1, 1 + 0.5 / 3, 1 + 0.5 / 5, 1], rtol=1e-10)
@@ -246,10 +246,10 @@ def test_pair_geometry_against_monte_carlo(T_z):
     w = n0 * np.exp(-g * zz / T_z) * ok
     est = N * w.mean() / (N * N * g / (2 * L * L * T_z))
     err = N * w.std() / math.sqrt(n) / (N * N * g / (2 * L * L * T_z))
-    fpp, fw = C.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area", "contact_cut"))
+    fpp, fw = corrections.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area", "contact_cut"))
     assert abs(est - fpp) < 4 * err + 3e-4
     assert fw == pytest.approx(L / Lp, rel=1e-14)
-    fpp_a, _ = C.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area",))
+    fpp_a, _ = corrections.pair_and_wall_factors(0.4 * T_z, T_z, N, r, L, 0.95, g, ("accessible_area",))
     assert fpp_a == pytest.approx((L / Lp) ** 2, rel=1e-14)
     assert abs(fpp / fpp_a - 1) > 10 * err    # the cut is resolved by the Monte Carlo
 
@@ -306,7 +306,8 @@ def test_wall_momentum_sum_rule_in_toy(e_w, lam):
     maxwell = 2 * math.sqrt(T_box / (2 * math.pi))
     gauss_in = 2 * T_box / ((1 + e_w) * math.sqrt(math.pi * T_box / 2))
     assert gauss_in / maxwell == pytest.approx(2 / (1 + e_w), rel=1e-12)
-    fa = C.factors(0.18, 0.42, 50, 1.18e-3, 4.8e-2, 0.95, e_w, "triangle", 1e-3, 30.0, corrections=["wall_momentum"])
+    fa = corrections.factors(0.18, 0.42, 50, 1.18e-3, 4.8e-2, 0.95, e_w, "triangle", 1e-3, 30.0,
+                             corrections=["wall_momentum"])
     assert fa["Q_w"] == pytest.approx(2 / (1 + e_w), rel=1e-14)
 
 
@@ -342,7 +343,7 @@ def test_enskog_profile_against_ode():
     Lp = L - 2 * r
     vp = 4 / 3 * math.pi * r**3
     Bz, Bx = 2 * (1 + e_p) * (3 + 2 * th) / 5, 2 * (1 + e_p) * (4 + 1 / th) / 5
-    chi = C.chi_cs
+    chi = corrections.chi_cs
 
     def p(ph):
         return ph * (1 + Bz * ph * chi(ph))
@@ -360,13 +361,14 @@ def test_enskog_profile_against_ode():
     sol = solve_ivp(rhs, [0, 60 * T_z / g], [phi0, 0, 0, 0], rtol=1e-10, atol=1e-14, max_step=r / 4)
     I2, Iw, Ntot = sol.y[1, -1], sol.y[2, -1], sol.y[3, -1] * Lp**2
     assert Ntot == pytest.approx(N, rel=1e-6)
-    fpp, fw = C.pair_and_wall_factors(T_xy, T_z, N, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
+    fpp, fw = corrections.pair_and_wall_factors(T_xy, T_z, N, r, L, e_p, g,
+                                                ("accessible_area", "contact_cut", "enskog"))
     axy = (1 - r / Lp) ** 2
     assert fpp == pytest.approx(Lp**2 * axy * I2 / (N * N * g / (2 * L * L * T_z)), rel=2e-6)
     assert fw == pytest.approx(Lp * Iw / (N / L), rel=2e-6)
     # dilute limit: the Enskog factors tend to those without enskog
-    a = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
-    b = C.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut"))
+    a = corrections.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut", "enskog"))
+    b = corrections.pair_and_wall_factors(T_xy, T_z, 2, r, L, e_p, g, ("accessible_area", "contact_cut"))
     assert a[0] == pytest.approx(b[0], rel=2e-3) and a[1] == pytest.approx(b[1], rel=2e-3)
 
 
@@ -375,12 +377,13 @@ def test_ingredients_identities():
     """With plate_momentum the plate carries the weight: nu_plate <dp> = N g; the products of rate
     and mean per collision give the fluxes; without it the barometric n(0) over-counts the momentum."""
     N, T_xy, T_z = 50, 0.18, 0.42
-    q = T.fluxes(T_xy, T_z, N, **FIG4, model="corrected")
-    m = T.ingredients(T_xy, T_z, N, **FIG4, model="corrected")
+    q = theory.fluxes(T_xy, T_z, N, **FIG4, model="corrected")
+    m = theory.ingredients(T_xy, T_z, N, **FIG4, model="corrected")
     assert m["nu_plate"] * m["dp_plate"] == pytest.approx(N * 9.81, rel=1e-12)
     assert m["nu_plate"] * m["dE_plate"] == pytest.approx(q["Q_in"], rel=1e-12)
     assert m["nu_wall"] * m["dE_wall"] == pytest.approx(q["Q_w"], rel=1e-12)
-    p = T.ingredients(T_xy, T_z, N, **FIG4, model="kinetic")
-    Mt, _ = C.plate_moments(float(T.gamma_of(T_z, T.plate_speed("triangle", 1e-3, 30.0))), "triangle")
+    p = theory.ingredients(T_xy, T_z, N, **FIG4, model="kinetic")
+    Mt, _ = corrections.plate_moments(float(theory.gamma_of(T_z, theory.plate_speed("triangle", 1e-3, 30.0))),
+                                      "triangle")
     assert p["nu_plate"] * p["dp_plate"] / (N * 9.81) == pytest.approx(Mt, rel=1e-12)
     assert p["dE_wall"] == pytest.approx((1 - 0.95**2) * T_xy, rel=1e-12)   # eq. (12): (1 - e_w^2) T_xy per hit

@@ -5,8 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from granular import engine as E
-from granular import run as R
+from granular import engine
+from granular import run
 from granular.params import Diagnostics, ParameterError, Physics, RunControl, build
 
 rng = np.random.default_rng(12345)
@@ -24,7 +24,7 @@ def test_pair_rule_momentum_and_energy(e):
         vel = rng.normal(size=(2, 3))
         v0 = vel.copy()
         vn = (v0[0] - v0[1]) @ n
-        dE, qz, vir = E.collide_pair(0, 1, e, pos, vel, 1.0, False)
+        dE, qz, vir = engine.collide_pair(0, 1, e, pos, vel, 1.0, False)
         assert vir == pytest.approx(-0.5 * 0.5 * (1 + e) * vn)      # |r_ij| = 0.5 here
         assert np.allclose(vel.sum(0), v0.sum(0), rtol=0, atol=1e-14)
         ke0 = 0.5 * (v0 ** 2).sum()
@@ -44,38 +44,38 @@ def test_pair_rule_momentum_and_energy(e):
 def test_pair_rule_periodic_image():
     pos = np.array([[0.02, 0.5, 0.5], [0.98, 0.5, 0.5]])   # touching through the x face (r=0.02)
     vel = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
-    E.collide_pair(0, 1, 1.0, pos, vel, 1.0, True)
+    engine.collide_pair(0, 1, 1.0, pos, vel, 1.0, True)
     assert vel[0, 0] == pytest.approx(1.0) and vel[1, 0] == pytest.approx(-1.0)
 
 
 @pytest.mark.unit
 def test_wall_and_plate_rules():
-    assert E.collide_wall(-2.0, 0.5) == 1.0
-    assert E.collide_wall(3.0, 0.0) == 0.0
+    assert engine.collide_wall(-2.0, 0.5) == 1.0
+    assert engine.collide_wall(3.0, 0.0) == 0.0
     # plate frame: the relative velocity reverses
     for vz, vb in [(-1.0, 0.3), (-0.2, -0.1), (0.5, 0.7)]:
-        v1 = E.collide_plate(vz, vb, 0.0)
+        v1 = engine.collide_plate(vz, vb, 0.0)
         assert v1 - vb == pytest.approx(-(vz - vb))
     # sticking guard: a separation slower than v_stick is raised to it
-    assert E.collide_plate(0.3 - 1e-9, 0.3, 1e-6) == pytest.approx(0.3 + 1e-6)
+    assert engine.collide_plate(0.3 - 1e-9, 0.3, 1e-6) == pytest.approx(0.3 + 1e-6)
 
 
 # ---------------------------------------------------------------- event prediction
 def _P(drive, a=1e-3, f=72.648, r=1.18e-3, g=9.81):
-    P = np.zeros(E.NP)
-    I = np.zeros(E.NI, dtype=np.int64)
-    P[E.P_R], P[E.P_G], P[E.P_A], P[E.P_OMEGA] = r, g, a, 2 * math.pi * f
-    I[E.I_DRIVE] = E.DRIVE_CODES[drive]
+    P = np.zeros(engine.NP)
+    I = np.zeros(engine.NI, dtype=np.int64)
+    P[engine.P_R], P[engine.P_G], P[engine.P_A], P[engine.P_OMEGA] = r, g, a, 2 * math.pi * f
+    I[engine.I_DRIVE] = engine.DRIVE_CODES[drive]
     return P, I
 
 
 def _plate_z(t, P, I):
     """Independent (vectorised) plate position: a sin(wt), or the symmetric triangle."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    a, w = P[E.P_A], P[E.P_OMEGA]
-    if I[E.I_DRIVE] == E.DRIVE_SINE:
+    a, w = P[engine.P_A], P[engine.P_OMEGA]
+    if I[engine.I_DRIVE] == engine.DRIVE_SINE:
         return a * np.sin(w * t)
-    if I[E.I_DRIVE] == E.DRIVE_TRIANGLE:
+    if I[engine.I_DRIVE] == engine.DRIVE_TRIANGLE:
         # triangle wave with z(0) = 0 rising, period 2 pi / w, peak a at a quarter period
         return a * (2.0 / math.pi) * np.arcsin(np.sin(w * t))
     return np.zeros_like(t)
@@ -83,8 +83,8 @@ def _plate_z(t, P, I):
 
 def _h(t, z, vz, t0, P, I):
     s = np.atleast_1d(t) - t0
-    zt = z + vz * s - 0.5 * P[E.P_G] * s * s
-    return zt - P[E.P_R] - _plate_z(t, P, I)
+    zt = z + vz * s - 0.5 * P[engine.P_G] * s * s
+    return zt - P[engine.P_R] - _plate_z(t, P, I)
 
 
 def _brute_first_contact(z, vz, t0, P, I, t_hi, n=400001):
@@ -110,16 +110,16 @@ def _brute_first_contact(z, vz, t0, P, I, t_hi, n=400001):
 def test_plate_time_against_brute_force(drive, f):
     a = 1e-3 if drive != "static" else 0.0
     P, I = _P(drive, a=a, f=f)
-    r = P[E.P_R]
+    r = P[engine.P_R]
     for _ in range(40):
         t0 = rng.uniform(0, 1)
         z = r + rng.uniform(1.2 * a, 2e-2)
         vz = rng.uniform(-1, 1)
         if drive == "sine":
-            tp, _, _ = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
+            tp, _, _ = engine.plate_time_sine(z, vz, t0, P, engine.MAX_PLATE_ITER)
         else:
-            tp = E.plate_time_lin(z, vz, t0, P, I)
-        s_fall = (vz + math.sqrt(vz * vz + 2 * P[E.P_G] * (z - r + a))) / P[E.P_G]
+            tp = engine.plate_time_lin(z, vz, t0, P, I)
+        s_fall = (vz + math.sqrt(vz * vz + 2 * P[engine.P_G] * (z - r + a))) / P[engine.P_G]
         ref = _brute_first_contact(z, vz, t0, P, I, t0 + s_fall + 1e-6)
         assert tp == pytest.approx(ref, abs=1e-9), (z, vz, t0)
 
@@ -127,12 +127,12 @@ def test_plate_time_against_brute_force(drive, f):
 def _grazing_state(P, I, t_touch, gap, s):
     """A particle whose parabola touches the sine plate tangentially at t_touch, missing it by
     ``gap`` there (gap < 0: dips below by |gap|). Returns (z, vz, t0) at t0 = t_touch - s."""
-    w = P[E.P_OMEGA]
-    a = P[E.P_A]
-    g = P[E.P_G]
+    w = P[engine.P_OMEGA]
+    a = P[engine.P_A]
+    g = P[engine.P_G]
     zb = a * math.sin(w * t_touch)
     vb = a * w * math.cos(w * t_touch)
-    z = P[E.P_R] + zb + gap - vb * s - 0.5 * g * s * s   # run the parabola back by s
+    z = P[engine.P_R] + zb + gap - vb * s - 0.5 * g * s * s   # run the parabola back by s
     vz = vb + g * s
     return z, vz, t_touch - s
 
@@ -141,9 +141,9 @@ def _grazing_state(P, I, t_touch, gap, s):
 @pytest.mark.parametrize("f", [72.648, 500.0, 5000.0])
 def test_sine_plate_never_misses_grazing_contacts(f):
     P, I = _P("sine", f=f)
-    w = P[E.P_OMEGA]
-    a = P[E.P_A]
-    g = P[E.P_G]
+    w = P[engine.P_OMEGA]
+    a = P[engine.P_A]
+    g = P[engine.P_G]
     per = 2 * math.pi / w
     n_checked = 0
     for _ in range(400):
@@ -160,7 +160,7 @@ def test_sine_plate_never_misses_grazing_contacts(f):
             if hh[0] <= 0 or (hh[tt < t_touch - 0.02 * per] <= 1e-8).any():
                 continue            # not a clean grazing approach from above
             n_checked += 1
-            tp, _, _ = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
+            tp, _, _ = engine.plate_time_sine(z, vz, t0, P, engine.MAX_PLATE_ITER)
             # 1) what it returns is a contact: h ~ 0 there
             assert abs(_h(tp, z, vz, t0, P, I)[0]) < 1e-12
             # 2) no earlier contact: h > 0 on a fine grid before tp
@@ -178,12 +178,12 @@ def test_sine_plate_no_redetection_after_bounce():
     P, I = _P("sine", f=2000.0)
     for _ in range(200):
         t = rng.uniform(0, 1)
-        zb = E.plate_z(t, P, I)
-        vb = E.plate_v(t, P, I)
+        zb = engine.plate_z(t, P, I)
+        vb = engine.plate_v(t, P, I)
         v_in = vb - rng.uniform(1e-6, 1.0)            # approaching in the plate frame
-        v_out = E.collide_plate(v_in, vb, 1e-6)
-        z = zb + P[E.P_R]
-        tp, _, _ = E.plate_time_sine(z, v_out, t, P, E.MAX_PLATE_ITER)
+        v_out = engine.collide_plate(v_in, vb, 1e-6)
+        z = zb + P[engine.P_R]
+        tp, _, _ = engine.plate_time_sine(z, v_out, t, P, engine.MAX_PLATE_ITER)
         assert tp > t
         assert abs(_h(tp, z, v_out, t, P, I)[0]) < 1e-12
         tt = np.linspace(t, tp, 5001)[1:-1]
@@ -198,15 +198,15 @@ def test_sine_plate_root_at_large_times_converges(t_abs):
     P, I = _P("sine")
     for _ in range(50):
         t0 = t_abs + rng.uniform(0, 1)
-        z = P[E.P_R] + rng.uniform(1.5e-3, 2e-2)
+        z = P[engine.P_R] + rng.uniform(1.5e-3, 2e-2)
         vz = rng.uniform(-1, 1)
-        tp, it, capped = E.plate_time_sine(z, vz, t0, P, E.MAX_PLATE_ITER)
+        tp, it, capped = engine.plate_time_sine(z, vz, t0, P, engine.MAX_PLATE_ITER)
         assert it < 500 and not capped
         tol = _contact_tol(tp, z, vz, t0, P)
         assert abs(_h(tp, z, vz, t0, P, I)[0]) < tol
         # the tolerance is round-off: a contact time off by 1e-9 m of gap would fail it
         s = tp - t0
-        hp = vz - P[E.P_G] * s - P[E.P_A] * P[E.P_OMEGA] * math.cos(P[E.P_OMEGA] * tp)
+        hp = vz - P[engine.P_G] * s - P[engine.P_A] * P[engine.P_OMEGA] * math.cos(P[engine.P_OMEGA] * tp)
         assert abs(_h(tp - 1e-9 / abs(hp), z, vz, t0, P, I)[0]) > tol
 
 
@@ -216,10 +216,10 @@ def _contact_tol(tp, z, vz, t0, P):
     a w; the phase w tp is rounded to spacing(w tp), moving the plate by a times that; and the
     parabola is summed to spacing of its largest term. Factor 2 for rounding in both the engine's
     and this test's evaluation of h."""
-    a, w, g = P[E.P_A], P[E.P_OMEGA], P[E.P_G]
+    a, w, g = P[engine.P_A], P[engine.P_OMEGA], P[engine.P_G]
     s = tp - t0
-    return E.H_TOL + 2.0 * ((abs(vz - g * s) + a * w) * np.spacing(tp) + a * np.spacing(w * tp)
-                            + np.spacing(abs(z) + abs(vz) * s + g * s * s))
+    return engine.H_TOL + 2.0 * ((abs(vz - g * s) + a * w) * np.spacing(tp) + a * np.spacing(w * tp)
+                                 + np.spacing(abs(z) + abs(vz) * s + g * s * s))
 
 
 @pytest.mark.slow
@@ -232,8 +232,8 @@ def test_triangle_plate_turning_points():
             # a particle released just above the plate just before the turning point
             for vz in (-1e-4, 0.0, 1e-4, -0.5):
                 t0 = t_turn - 1e-6
-                z = E.plate_z(t0, P, I) + P[E.P_R] + 1e-7
-                tp = E.plate_time_lin(z, vz, t0, P, I)
+                z = engine.plate_z(t0, P, I) + P[engine.P_R] + 1e-7
+                tp = engine.plate_time_lin(z, vz, t0, P, I)
                 ref = _brute_first_contact(z, vz, t0, P, I, t0 + 0.2, n=400001)
                 assert tp == pytest.approx(ref, abs=2e-9)
 
@@ -241,7 +241,7 @@ def test_triangle_plate_turning_points():
 @pytest.mark.unit
 def test_contact_time_exact_cases():
     """The pair test predict runs for every neighbour (engine.contact_time), on closed forms."""
-    ct = E.contact_time
+    ct = engine.contact_time
     assert ct(1.0, 3.0, 0.0, 0.0, -2.0, 0.0, 0.0, 1.0) == 2.0           # head-on: gap 2 at speed 2
     # oblique: |r + u s| = 1 with r = (2, 0.6, 0), u = (-1, 0, 0): s = 2 - sqrt(1 - 0.36) = 1.2
     assert ct(0.0, 2.0, 0.6, 0.0, -1.0, 0.0, 0.0, 1.0) == pytest.approx(1.2, rel=1e-15, abs=0)
@@ -265,8 +265,8 @@ def test_contact_time_exact_cases():
 
 @pytest.mark.slow
 def test_pair_time_against_time_stepping():
-    P = np.zeros(E.NP)
-    P[E.P_R], P[E.P_G] = 0.5e-3, 9.81
+    P = np.zeros(engine.NP)
+    P[engine.P_R], P[engine.P_G] = 0.5e-3, 9.81
     hits = 0
     for _ in range(300):
         pos = rng.uniform(0, 5e-3, size=(2, 3))
@@ -275,13 +275,13 @@ def test_pair_time_against_time_stepping():
         vel = rng.normal(0, 0.1, size=(2, 3))
         tp = np.array([0.0, rng.uniform(-1e-3, 0)])        # different particle clocks
         t = 0.0
-        tc = E.pair_time(0, 1, t, 0.0, 0.0, 0.0, pos, vel, tp, P)
+        tc = engine.pair_time(0, 1, t, 0.0, 0.0, 0.0, pos, vel, tp, P)
         ts = np.linspace(0, 0.2, 200001)
 
         def traj(i, s):
             d = s - tp[i]
             x = pos[i][:, None] + vel[i][:, None] * d
-            x[2] -= 0.5 * P[E.P_G] * d * d
+            x[2] -= 0.5 * P[engine.P_G] * d * d
             return x
         dist = np.linalg.norm(traj(0, ts) - traj(1, ts), axis=0)
         k = np.argmax(dist < 1e-3)
@@ -296,14 +296,14 @@ def test_pair_time_against_time_stepping():
 # ---------------------------------------------------------------- whole runs
 def _state_check(st, ph):
     """Invariants at a sampling time: no overlap beyond round-off, nobody outside the box."""
-    E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     p = st.pos
     d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
     np.fill_diagonal(d, np.inf)
     assert d.min() > 2 * ph.r_p * (1 - 1e-9)
     assert p[:, 0].min() >= ph.r_p * (1 - 1e-9) and p[:, 0].max() <= ph.L - ph.r_p * (1 - 1e-9)
     assert p[:, 1].min() >= ph.r_p * (1 - 1e-9) and p[:, 1].max() <= ph.L - ph.r_p * (1 - 1e-9)
-    zb = np.array([E.plate_z(st.now, st.P, st.I)])
+    zb = np.array([engine.plate_z(st.now, st.P, st.I)])
     assert (p[:, 2] - ph.r_p - zb).min() > -1e-12
 
 
@@ -311,12 +311,12 @@ def _state_check(st, ph):
 @pytest.mark.parametrize("drive,e_w", [("sine", 1.0), ("triangle", 0.9)])
 def test_invariants_driven(drive, e_w):
     ph = Physics(N=60, drive=drive, e_p=0.8, e_w=e_w, f=50.0)
-    st = R.make_state(ph, RunControl(dt_sample=2e-3, seed=3), Diagnostics())
+    st = run.make_state(ph, RunControl(dt_sample=2e-3, seed=3), Diagnostics())
     for _ in range(40):
-        R.advance_samples(st, 25)
+        run.advance_samples(st, 25)
         _state_check(st, ph)
-        R.rebase(st, ph)
-    assert st.C[E.C_PP] > 1000 and st.C[E.C_PLATE_FIX] == 0
+        run.rebase(st, ph)
+    assert st.C[engine.C_PP] > 1000 and st.C[engine.C_PLATE_FIX] == 0
 
 
 @pytest.mark.slow
@@ -324,8 +324,8 @@ def test_elastic_static_energy_conservation_and_isotropy():
     # dilute: scale height T/g ~ 3 cm, solid fraction ~ 0.005 at the bottom
     ph = Physics(N=60, r_p=1e-3, L=3e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
     ctrl = RunControl(t_warmup=0.5, t_sample=60.0, dt_sample=2e-3, seed=7, T0=0.3)
-    ds = R.simulate(ph, ctrl, Diagnostics(profiles=True, dz=5e-3, z_max=0.15, hist=True, hist_z_lo=0.0,
-                                          hist_z_hi=0.05, hist_v_max=3.0, hist_bins=120))
+    ds = run.simulate(ph, ctrl, Diagnostics(profiles=True, dz=5e-3, z_max=0.15, hist=True, hist_z_lo=0.0,
+                                            hist_z_hi=0.05, hist_v_max=3.0, hist_bins=120))
     assert ds.attrs["n_collisions"] > 1e5
     assert ds.attrs["n_guard"] == 0
     e_tot = 60 * 0.3 * 2.5                         # 3/2 T kinetic + T potential per particle
@@ -359,10 +359,10 @@ def test_elastic_static_energy_conservation_and_isotropy():
 @pytest.mark.unit
 def test_elastic_energy_drift_series():
     ph = Physics(N=50, r_p=1e-3, L=1.5e-2, e_p=1.0, e_w=1.0, drive="static", a=0.0)
-    st = R.make_state(ph, RunControl(dt_sample=1e-2, seed=11, T0=0.05), Diagnostics(profiles=False))
-    S, _, _, _ = R.advance_samples(st, 2000)
-    etot = S[:, E.S_ETOT]
-    assert st.C[E.C_PP] + st.C[E.C_WALL] + st.C[E.C_PLATE] > 1e5
+    st = run.make_state(ph, RunControl(dt_sample=1e-2, seed=11, T0=0.05), Diagnostics(profiles=False))
+    S, _, _, _ = run.advance_samples(st, 2000)
+    etot = S[:, engine.S_ETOT]
+    assert st.C[engine.C_PP] + st.C[engine.C_WALL] + st.C[engine.C_PLATE] > 1e5
     assert np.abs(etot / etot[0] - 1).max() < 1e-10
 
 
@@ -370,7 +370,7 @@ def test_elastic_energy_drift_series():
 def test_budget_closes_in_driven_steady_state():
     ph = Physics(N=50, e_p=0.9, e_w=0.9)
     ctrl = RunControl(t_warmup=10, t_sample=60, dt_sample=2e-3, seed=5)
-    ds = R.simulate(ph, ctrl, Diagnostics(profiles=False))
+    ds = run.simulate(ph, ctrl, Diagnostics(profiles=False))
     # exact bookkeeping: gains - losses = change of total energy, to round-off
     assert abs(ds.attrs["budget_residual_rel"]) < 1e-10
     # steady state: Q_in = Q_pp + Q_w within errors
@@ -382,13 +382,13 @@ def test_budget_closes_in_driven_steady_state():
 def test_determinism_same_seed_same_output():
     ph = Physics(N=30)
     ctrl = RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=99)
-    a = R.simulate(ph, ctrl, Diagnostics(hist=True))
-    b = R.simulate(ph, ctrl, Diagnostics(hist=True))
+    a = run.simulate(ph, ctrl, Diagnostics(hist=True))
+    b = run.simulate(ph, ctrl, Diagnostics(hist=True))
     for k in a.data_vars:
         if not k.startswith("trace_cpu"):
             np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
     assert a.attrs["n_events"] == b.attrs["n_events"]
-    c = R.simulate(ph, RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=100), Diagnostics())
+    c = run.simulate(ph, RunControl(t_warmup=1, t_sample=3, dt_sample=1e-3, seed=100), Diagnostics())
     assert float(c.theta) != float(a.theta)
 
 
@@ -398,10 +398,10 @@ def test_cell_layout_does_not_change_trajectories():
     ph = Physics(N=80, e_p=0.9)
     out = []
     for w in (2.4e-3, 8e-3, ph.L):
-        st = R.make_state(ph, RunControl(dt_sample=1e-4, seed=4, cell_width=w), Diagnostics(profiles=False))
-        R.advance_samples(st, 20)
-        E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
-        out.append((st.pos.copy(), int(st.C[E.C_PP])))
+        st = run.make_state(ph, RunControl(dt_sample=1e-4, seed=4, cell_width=w), Diagnostics(profiles=False))
+        run.advance_samples(st, 20)
+        engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+        out.append((st.pos.copy(), int(st.C[engine.C_PP])))
     assert out[0][1] > 20
     for p, n in out[1:]:
         assert n == out[0][1]
@@ -432,14 +432,14 @@ def test_periodic_elastic_gas_conserves_energy_and_momentum():
     N, r, phi = 500, 0.5, 0.2
     L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
     ph = Physics(N=N, r_p=r, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0, boundary="periodic")
-    st = R.make_state(ph, RunControl(dt_sample=0.05, seed=2, T0=1.0), Diagnostics(profiles=False))
+    st = run.make_state(ph, RunControl(dt_sample=0.05, seed=2, T0=1.0), Diagnostics(profiles=False))
     p0 = st.vel.sum(axis=0).copy()
-    S, _, _, _ = R.advance_samples(st, 1000)
-    assert st.C[E.C_PP] > 5e4
-    assert np.abs(S[:, E.S_ETOT] / S[0, E.S_ETOT] - 1).max() < 1e-12
+    S, _, _, _ = run.advance_samples(st, 1000)
+    assert st.C[engine.C_PP] > 5e4
+    assert np.abs(S[:, engine.S_ETOT] / S[0, engine.S_ETOT] - 1).max() < 1e-12
     assert np.abs(st.vel.sum(axis=0) - p0).max() < 1e-10
     # no overlaps, with minimum images
-    E.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     d = st.pos[:, None, :] - st.pos[None, :, :]
     d -= L * np.round(d / L)
     dist = np.linalg.norm(d, axis=2)
@@ -496,14 +496,14 @@ def test_tournament_tree_matches_argmin():
         n = max(2, M - 5)                       # the padding slots stay inf
         ev_t = np.full(M, np.inf)
         ev_t[:n] = rng.integers(0, 20, n).astype(float)
-        tree = np.zeros(E.tree_size(M), dtype=np.int32)
-        tree_t = np.zeros(E.tree_size(M))
-        E.tree_build(ev_t, tree, tree_t, M)
+        tree = np.zeros(engine.tree_size(M), dtype=np.int32)
+        tree_t = np.zeros(engine.tree_size(M))
+        engine.tree_build(ev_t, tree, tree_t, M)
         assert tree[1] == int(np.argmin(ev_t))
         for _ in range(3000):
             s = int(rng.integers(0, n))
             ev_t[s] = float(rng.integers(0, 20)) if rng.uniform() < 0.9 else np.inf
-            E.tree_update(s, ev_t, tree, tree_t, M)
+            engine.tree_update(s, ev_t, tree, tree_t, M)
             assert tree[1] == int(np.argmin(ev_t)) and tree_t[1] == ev_t.min()
 
 
@@ -512,7 +512,7 @@ def test_argmin8_is_first_minimum():
     for _ in range(2000):
         a = rng.integers(0, 4, 16).astype(float)
         g = int(rng.integers(0, 9))
-        c, m = E.argmin8(a, g)
+        c, m = engine.argmin8(a, g)
         assert c == int(np.argmin(a[g:g + 8])) and m == a[g:g + 8].min()
 
 
@@ -522,7 +522,7 @@ def test_kernels_compiled_without_reference_counting():
     event loop's CPU time (engine.kernel): every jitted engine function is compiled without it,
     and the work arrays the loop needs are allocated outside (predict_scratch, not jitted)."""
     from numba.core.registry import CPUDispatcher
-    jitted = {name: f for name, f in vars(E).items() if isinstance(f, CPUDispatcher)}
+    jitted = {name: f for name, f in vars(engine).items() if isinstance(f, CPUDispatcher)}
     assert {"run_events", "predict_all", "predict", "tree_update"} < set(jitted) and len(jitted) > 20
     for name, f in jitted.items():
         assert f.targetoptions.get("_nrt", True) is False, name
@@ -551,10 +551,10 @@ def test_cell_lists_and_occupancy_stay_consistent():
             (Physics(N=2000, r_p=0.5, L=30.0, e_p=0.95, drive="static", a=0.0, g=0.0, boundary="periodic"),
              RunControl(dt_sample=0.05, seed=3, T0=1.0)),
             (Physics(N=300, L=0.03), RunControl(dt_sample=1e-3, seed=3))):
-        st = R.make_state(ph, ctrl, Diagnostics(profiles=False, budget=False))
+        st = run.make_state(ph, ctrl, Diagnostics(profiles=False, budget=False))
         _check_cells(st)
-        R.advance_samples(st, 20)
-        assert st.C[E.C_CELL] > 1000
+        run.advance_samples(st, 20)
+        assert st.C[engine.C_CELL] > 1000
         _check_cells(st)
 
 
@@ -562,8 +562,8 @@ def test_cell_lists_and_occupancy_stay_consistent():
 def test_undamped_driven_gas_is_reported_as_no_steady_state():
     """e_p = e_w = 1 on a vibrating plate: energy grows without bound. The run must say so."""
     ph = Physics(N=20, e_p=1.0, e_w=1.0, f=72.648)
-    ds = R.simulate(ph, RunControl(t_warmup=1.0, t_sample=2000.0, dt_sample=1e-2, seed=1, max_cpu_s=60),
-                    Diagnostics(profiles=False))
+    ds = run.simulate(ph, RunControl(t_warmup=1.0, t_sample=2000.0, dt_sample=1e-2, seed=1, max_cpu_s=60),
+                      Diagnostics(profiles=False))
     assert ds.attrs["stop_reason"] == "no_steady_state"
     assert not ds.attrs["steady_state"]
 
@@ -571,6 +571,6 @@ def test_undamped_driven_gas_is_reported_as_no_steady_state():
 @pytest.mark.unit
 def test_dissipative_steady_state_is_not_flagged_as_runaway():
     ph = Physics(N=50, e_p=0.9, e_w=1.0)
-    ds = R.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),
-                    Diagnostics(profiles=False))
+    ds = run.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),
+                      Diagnostics(profiles=False))
     assert ds.attrs["stop_reason"] == "t_sample" and ds.attrs["steady_state"]

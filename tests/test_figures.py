@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from granular import figures as F  # noqa: E402
+from granular import figures  # noqa: E402
 
 pytestmark = pytest.mark.unit
 
@@ -67,12 +67,12 @@ def _main_axes(fig):
 def test_axis_limits_skip_a_huge_error_bar_and_keep_every_good_point():
     y = np.array([1.1, 1.2, 1.35, 0.95, 1.1, np.nan])
     e = np.array([0.01, 0.02, 0.01, 0.03, 1.4, np.nan])       # the fifth: Q_z at N = 20, e_p = 0.99
-    lo, hi = F.axis_limits(y, e, max_err=0.25, include=(1.0,))
+    lo, hi = figures.axis_limits(y, e, max_err=0.25, include=(1.0,))
     good = e <= 0.25
     assert lo <= np.min(y[good] - e[good]) and hi >= np.max(y[good] + e[good])
     assert lo > y[4] - e[4] and hi < y[4] + e[4]
     assert hi - lo < 0.6                                       # the outlier's bar is 2.8 long
-    assert F.axis_limits([np.nan], [0.1]) is None
+    assert figures.axis_limits([np.nan], [0.1]) is None
 
 
 def _fig5_dataset(outlier_value=1.1, outlier_err=1.4):
@@ -91,7 +91,7 @@ def _fig5_dataset(outlier_value=1.1, outlier_err=1.4):
         sc[q + "_err"] = 0.01 * sc[q]
     sc["Q_z"][2, 0] = outlier_value
     sc["Q_z_err"][2, 0] = outlier_err
-    d = F.fig5_data([sc], ["fig3"], lambda T_xy, T_z, **k: {q: 1.0 for q in FLUXES})
+    d = figures.fig5_data([sc], ["fig3"], lambda T_xy, T_z, **k: {q: 1.0 for q in FLUXES})
     return d
 
 
@@ -99,7 +99,7 @@ def test_fig5_axis_stays_on_the_well_measured_points():
     d = _fig5_dataset()
     y = np.concatenate([d[f"fig3_{q}_ratio"].values for q in FLUXES])
     e = np.concatenate([d[f"fig3_{q}_ratio_err"].values for q in FLUXES])
-    fig = F.plot_fig5(d)
+    fig = figures.plot_fig5(d)
     lo, hi = fig.axes[0].get_ylim()
     plt.close(fig)
     good = e < 0.25
@@ -110,10 +110,11 @@ def test_fig5_axis_stays_on_the_well_measured_points():
 
 def test_fig5_off_scale_point_is_drawn_at_the_edge():
     d = _fig5_dataset(outlier_value=4.0, outlier_err=3.0)
-    fig = F.plot_fig5(d)
+    fig = figures.plot_fig5(d)
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()
-    edge = [ln for ln in ax.get_lines() if ln.get_marker() == F.OFF_SCALE_MARKERS[0] and np.allclose(ln.get_ydata(), hi)]
+    edge = [ln for ln in ax.get_lines()
+            if ln.get_marker() == figures.OFF_SCALE_MARKERS[0] and np.allclose(ln.get_ydata(), hi)]
     notes = [ax.get_title()]
     plt.close(fig)
     assert hi < 4.0
@@ -135,12 +136,12 @@ def _fig4(variants=None):
     if variants:
         v = {"paper": (T_xy_th, T_z_th), "kinetic": (1.1 * T_xy_th, 1.1 * T_z_th),
              "corrected": (1.05 * T_xy_th, 0.8 * T_z_th)}
-    return F.fig4_data(fake_scene(N_MD, T_xy_md, T_z_md), fake_theory(N_TH, T_xy_th, T_z_th, v))
+    return figures.fig4_data(fake_scene(N_MD, T_xy_md, T_z_md), fake_theory(N_TH, T_xy_th, T_z_th, v))
 
 
 def test_fig4_main_axes_cover_the_md_not_the_small_N_theory():
     d = _fig4()
-    fig = F.plot_fig4(d)
+    fig = figures.plot_fig4(d)
     ax = fig.axes[0]
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     ins = ax.child_axes
@@ -160,7 +161,7 @@ def test_fig4_corrected_line_set_added_and_printed_series_unchanged():
     assert "T_z_corrected_theory" not in plain
     np.testing.assert_allclose(with_variants["T_z_corrected_theory"], 0.8 * plain["T_z_theory"])
     np.testing.assert_allclose(with_variants["T_xy_corrected_theory_at_md"], 1.05 * plain["T_xy_theory_at_md"])
-    fig = F.plot_fig4(with_variants)
+    fig = figures.plot_fig4(with_variants)
     dashed = [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--" and len(ln.get_xdata()) == len(N_TH)]
     plt.close(fig)
     assert len(dashed) == 2
@@ -195,7 +196,7 @@ def _fig6():
                      {"paper": (0.9 * Txy_th, 0.8 * Tz_th), "kinetic": (Txy_th, 0.9 * Tz_th),
                       "corrected": (1.02 * Txy_th, 0.97 * Tz_th)})
     calls = []
-    return F.fig6_data(sc, th, fake_fluxes(calls), CORR), calls
+    return figures.fig6_data(sc, th, fake_fluxes(calls), CORR), calls
 
 
 def test_fig6_ablation_steps_and_ratios():
@@ -219,7 +220,7 @@ def test_fig6_temperature_deviations_of_each_model():
     np.testing.assert_allclose(d["T_xy_dev"].sel(model="corrected"), 0.02, atol=1e-12)
     np.testing.assert_allclose(d["T_z_dev"].sel(model="paper"), -0.2, atol=1e-12)
     np.testing.assert_allclose(d["T_z_dev_err"].sel(model="corrected"), 0.97 * 0.01, rtol=1e-9)
-    fig = F.plot_fig6(d)
+    fig = figures.plot_fig6(d)
     n_axes = len(fig.axes)
     plt.close(fig)
     assert n_axes == 6
@@ -229,7 +230,7 @@ def test_fig6_without_theory_variants_falls_back_to_paper_and_kinetic():
     d, _ = _fig6()
     sc = fake_scene([20, 50], [0.13, 0.16], [0.7, 0.4])
     th = fake_theory(N_TH, np.full(N_TH.size, 0.13), np.full(N_TH.size, 0.35))
-    d = F.fig6_data(sc, th, fake_fluxes([]), CORR)
+    d = figures.fig6_data(sc, th, fake_fluxes([]), CORR)
     assert list(d["model"].values) == ["paper", "kinetic"]
     np.testing.assert_allclose(d["T_z_dev"].sel(model="paper"), [0.35 / 0.7 - 1, 0.35 / 0.4 - 1])
 
@@ -240,8 +241,8 @@ def test_fig6_with_the_real_theory_last_step_is_the_corrected_model():
         pytest.skip("granular.theory.CORRECTIONS not there yet")
     sc = fake_scene([20, 100], [0.13, 0.16], [0.7, 0.3])
     sc["Q_in"][:] = [2.0, 3.0]
-    d = F.fig6_data(sc, fake_theory(N_TH, np.full(N_TH.size, 0.1), np.full(N_TH.size, 0.3)),
-                    theory.fluxes, theory.CORRECTIONS)
+    d = figures.fig6_data(sc, fake_theory(N_TH, np.full(N_TH.size, 0.1), np.full(N_TH.size, 0.3)),
+                          theory.fluxes, theory.CORRECTIONS)
     assert d.sizes["step"] == len(theory.CORRECTIONS) + 1
     for j, N in enumerate([20, 100]):
         q = theory.fluxes(float(sc["T_xy_mean"][j]), float(sc["T_z_mean"][j]), N=N, drive="triangle",
@@ -260,7 +261,7 @@ def test_validity_map_deviations_per_point_and_model(tmp_path):
                      {"paper": ([0.09, 0.15, 0.2], [0.4, 0.44, 0.3]), "kinetic": ([0.3, 0.16, 0.2], [0.5, 0.5, 0.3]),
                       "corrected": ([0.1, 0.147, 0.2], [0.51, 0.4, 0.3])})
     tb = fake_theory([20, 200], [0.08, 0.09], [0.33, 0.2])   # no variants: paper and kinetic only
-    d = F.validity_data([a, b], [ta, tb], ["validity_a", "validity_b"])
+    d = figures.validity_data([a, b], [ta, tb], ["validity_a", "validity_b"])
     assert d.sizes["point"] == 4
     assert list(d["scene"].values) == ["validity_a", "validity_a", "validity_b", "validity_b"]
     np.testing.assert_allclose(d["T_xy_dev"].sel(model="paper").values, [-0.1, 0.0, 0.0, -0.1], atol=1e-12)
@@ -269,16 +270,16 @@ def test_validity_map_deviations_per_point_and_model(tmp_path):
     assert np.isnan(d["T_z_dev"].sel(model="corrected").values[2:]).all()
     np.testing.assert_allclose(d["pp_per_plate"], [1.0, 10.0, 4.0, 40.0])
     np.testing.assert_allclose(d["e_p"], [0.95, 0.95, 0.8, 0.8])
-    fig = F.plot_validity(d)
+    fig = figures.plot_validity(d)
     ax = fig.axes[0]
     centres = {round(p.get_x() + p.get_width() / 2, 6) for p in ax.patches}
     lo, hi = ax.get_ylim()
-    arrows = [ln for ln in ax.get_lines() if ln.get_marker() == F.OFF_SCALE_MARKERS[0]]
+    arrows = [ln for ln in ax.get_lines() if ln.get_marker() == figures.OFF_SCALE_MARKERS[0]]
     plt.close(fig)
     assert float(d["T_xy_dev"].sel(model="kinetic")[0]) == pytest.approx(2.0)
     assert 5.0 <= hi < 100.0 and len(arrows) == 1             # +200 % is an arrow at the edge, not the axis
     assert len(fig.axes) == 2
     assert {c for c in centres if c == int(c)} == {0.0}       # only the Knudsen point is shaded
-    F.save(d, tmp_path / "v.pdf", tmp_path / "v.png", tmp_path / "v.nc", F.plot_validity)
+    figures.save(d, tmp_path / "v.pdf", tmp_path / "v.png", tmp_path / "v.nc", figures.plot_validity)
     with xr.open_dataset(tmp_path / "v.nc") as back:
         np.testing.assert_allclose(back["T_xy_dev"], d["T_xy_dev"])

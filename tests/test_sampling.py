@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from granular import engine as E
-from granular import run as R
+from granular import engine
+from granular import run
 from granular.params import Diagnostics, ParameterError, Physics, RunControl
 
 
@@ -14,13 +14,13 @@ def test_next_evaluation_is_log_spaced_and_sooner_near_the_target():
     seq, nb = [], 1
     while nb <= 256:
         seq.append(nb)
-        nb = R.next_evaluation(nb, math.nan, 0.0)
-    assert seq[:7] == [1, 2, 3, 4, 5, 6, 7] and R.MIN_BATCHES in seq
+        nb = run.next_evaluation(nb, math.nan, 0.0)
+    assert seq[:7] == [1, 2, 3, 4, 5, 6, 7] and run.MIN_BATCHES in seq
     assert 25 <= len(seq) <= 45                         # ~16 per decade instead of 256 evaluations
-    assert R.next_evaluation(100, 0.02, 0.01) == 116    # far from the target: the log spacing
-    assert R.next_evaluation(100, 0.0102, 0.01) == 101  # close to it: the next batch
-    assert R.next_evaluation(10, 0.5, 0.01) == 12       # log spacing (the target is far)
-    assert R.next_evaluation(31, 0.5, 0.01) == R.MIN_BATCHES
+    assert run.next_evaluation(100, 0.02, 0.01) == 116    # far from the target: the log spacing
+    assert run.next_evaluation(100, 0.0102, 0.01) == 101  # close to it: the next batch
+    assert run.next_evaluation(10, 0.5, 0.01) == 12       # log spacing (the target is far)
+    assert run.next_evaluation(31, 0.5, 0.01) == run.MIN_BATCHES
 
 
 def _ar1(n, rho, rng):
@@ -33,9 +33,9 @@ def _ar1(n, rho, rng):
 
 
 def _samples(tx, tz):
-    S = np.zeros((tx.size, E.NS))
-    S[:, E.S_TX] = S[:, E.S_TY] = tx
-    S[:, E.S_TZ] = tz
+    S = np.zeros((tx.size, engine.NS))
+    S[:, engine.S_TX] = S[:, engine.S_TY] = tx
+    S[:, engine.S_TZ] = tz
     return S
 
 
@@ -48,18 +48,18 @@ def test_sampling_stride_from_the_correlation_time():
     x = _ar1(200_000, math.exp(-dt / tau), rng)
     S = _samples(1.0 + 0.01 * x, np.full(x.size, 2.0))
     ctrl = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.25)
-    m, t_meas, t_coll, ok = R.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    m, t_meas, t_coll, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
     assert ok and t_meas == pytest.approx(tau, rel=0.15)
     assert m == int(0.25 * t_meas // dt) and m > 5
     # with profiles a particle's collision interval (10 particles, 1e5 collisions in 200 s: 0.02 s) caps it
-    m2, *_ = R.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 1e5, 200.0)
+    m2, *_ = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 1e5, 200.0)
     assert m2 == int(0.25 * 0.02 // dt) == 5
     short = RunControl(dt_sample=dt, t_sample=8.0, tau_fraction=0.25)            # 4096 samples at least
-    assert R.sampling_stride(S, dt, short, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
+    assert run.sampling_stride(S, dt, short, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     off = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.0)
-    assert R.sampling_stride(S, dt, off, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
+    assert run.sampling_stride(S, dt, off, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     white = _samples(1.0 + 0.01 * rng.standard_normal(200_000), np.full(200_000, 2.0))
-    assert R.sampling_stride(white, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
+    assert run.sampling_stride(white, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     with pytest.raises(ParameterError, match="tau_fraction"):
         RunControl(tau_fraction=1.5)
 
@@ -67,20 +67,20 @@ def test_sampling_stride_from_the_correlation_time():
 @pytest.mark.unit
 def test_set_sample_interval_moves_the_next_sample():
     ph = Physics(N=10)
-    st = R.make_state(ph, RunControl(dt_sample=1e-3, t_sample=1.0), Diagnostics(profiles=False))
-    R.advance_samples(st, 5)
-    R.set_sample_interval(st, 4e-3)
-    S, *_ = R.advance_samples(st, 3)
-    t = [st.P[E.P_T0S] + k * st.P[E.P_DT] for k in range(1, 4)]
+    st = run.make_state(ph, RunControl(dt_sample=1e-3, t_sample=1.0), Diagnostics(profiles=False))
+    run.advance_samples(st, 5)
+    run.set_sample_interval(st, 4e-3)
+    S, *_ = run.advance_samples(st, 3)
+    t = [st.P[engine.P_T0S] + k * st.P[engine.P_DT] for k in range(1, 4)]
     assert np.allclose(np.diff(t), 4e-3) and t[0] == pytest.approx(5e-3 + 4e-3, abs=1e-12)
-    assert st.P[E.P_DT] == 4e-3
+    assert st.P[engine.P_DT] == 4e-3
 
 
 @pytest.mark.slow
 def test_a_run_records_where_its_time_went_and_its_interval():
     ph = Physics(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3)   # Fig. 1a
-    ds = R.simulate(ph, RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,
-                                   progress_s=0.0), Diagnostics(profiles=False, budget=True))
+    ds = run.simulate(ph, RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,
+                                     progress_s=0.0), Diagnostics(profiles=False, budget=True))
     a = ds.attrs
     for k in ("cost_jit_cpu_s", "cost_setup_cpu_s", "cost_warmup_cpu_s", "cost_event_loop_cpu_s",
               "cost_batch_analysis_cpu_s", "cost_analysis_cpu_s"):
@@ -88,7 +88,7 @@ def test_a_run_records_where_its_time_went_and_its_interval():
     assert a["cost_event_loop_cpu_s"] == a["cpu_time_s"]
     assert a["sample_stride"] > 1 and a["dt_sample_used"] == pytest.approx(a["sample_stride"] * 1e-3)
     assert ds["theta"].size == 1 and a["n_samples"] == pytest.approx(200.0 / a["dt_sample_used"], rel=0.02)
-    slow = R.simulate(Physics(N=20), RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
-                                                seed=5, progress_s=0.0), Diagnostics(profiles=False))
+    slow = run.simulate(Physics(N=20), RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
+                                                  seed=5, progress_s=0.0), Diagnostics(profiles=False))
     # a correlation time the warm-up cannot resolve (tau ~ 5 s): the interval stays dt_sample
     assert slow.attrs["sample_stride"] == 1 and not slow.attrs["tau_theta_plateau"]

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from granular import checks as CK
-from granular import theory as T
+from granular import checks
+from granular import theory
 from granular.stability import (common, dense_cases, driven_cases, exact_cases, input_cases, probes, record,
                                 runner, theory_cases)
 
@@ -63,12 +63,13 @@ def test_collapse_hcs(e_p):
 @unit
 def test_judge_generates_the_text_and_flags_a_failed_check():
     rec = record.Record(case="x", outcome="ran")
-    rec.judge([CK.check("a", 0.0, 1.0), CK.check("b", 5.0, 1.0, op="<="), CK.check("c", 9.0, 0, op="info")], "intro")
+    rec.judge([checks.check("a", 0.0, 1.0), checks.check("b", 5.0, 1.0, op="<="), checks.check("c", 9.0, 0, op="info")],
+              "intro")
     assert rec.expected == "intro: a |x| <= 1; b <= 1; c (reported)"
     assert not rec.passed and rec.outcome == "ran; FAIL: b = 5"
-    rec.judge([CK.check("a", 0.0, 1.0), CK.check("c", 9.0, 0, op="info")])
+    rec.judge([checks.check("a", 0.0, 1.0), checks.check("c", 9.0, 0, op="info")])
     assert rec.passed
-    rec.judge([CK.check("c", 9.0, 0, op="info")])               # nothing judged: not a pass
+    rec.judge([checks.check("c", 9.0, 0, op="info")])               # nothing judged: not a pass
     assert not rec.passed
 
 
@@ -76,11 +77,11 @@ def _each_check_can_fail(checks_fn, good, wrong):
     """checks_fn(good) passes; each (key, bad value) of ``wrong`` makes at least one check FAIL;
     together they fail every judged check (so no check of the case is one that cannot fail)."""
     cs = checks_fn(good)
-    assert CK.all_pass(cs), [(c["name"], CK.status(c)) for c in cs]
+    assert checks.all_pass(cs), [(c["name"], checks.status(c)) for c in cs]
     failed = set()
     for key, bad in wrong:
         out = checks_fn({**good, key: bad})
-        names = {c["name"] for c in out if CK.status(c) == "FAIL"}
+        names = {c["name"] for c in out if checks.status(c) == "FAIL"}
         assert names, (key, bad)
         failed |= names
     assert failed == {c["name"] for c in cs if c["op"] != "info"}
@@ -95,7 +96,7 @@ def test_collapse_bed_theta_vs_guard_threshold(e_p):
     assert abs(m["theta_change_sigma"]) < 4                      # t_c -> t_c/10 does not move theta
     assert m["budget_residual_rel"] < 1e-10
     assert r.n_plate_fix == 0 and r.passed
-    assert r.expected.endswith(CK.expected_text(dense_cases.collapse_bed_checks(m)))
+    assert r.expected.endswith(checks.expected_text(dense_cases.collapse_bed_checks(m)))
 
 
 @unit
@@ -122,7 +123,7 @@ def test_no_dissipation_checks_can_fail():
         ("stop_reason", "t_sample"), ("steady_state", 1), ("energy_gain_rel", 0.1), ("Q_dissipated", 1e-6),
         ("budget_residual_rel", 1e-6), ("plate_fix", 1)])
     # ran to the end of t_sample although flagged as a runaway: not the expected early stop
-    assert not CK.all_pass(driven_cases.no_dissipation_checks({**good, "sim_time_s": 2000.0}))
+    assert not checks.all_pass(driven_cases.no_dissipation_checks({**good, "sim_time_s": 2000.0}))
 
 
 @pytest.fixture(scope="module")
@@ -171,11 +172,11 @@ def test_strong_shaking():
 def test_strong_shaking_gain_check_catches_a_5_percent_error():
     """At the full level's 1 % standard error, a plate input 5 % off fails; so does a run too short
     to resolve it (the quick runs' ~20 % error is reported only)."""
-    assert all(CK.status(c) == "pass" for c in driven_cases.gain_checks(1.0, driven_cases.GAIN_REL_ERR))
-    assert CK.status(driven_cases.gain_checks(1.05, driven_cases.GAIN_REL_ERR)[0]) == "FAIL"
-    assert CK.status(driven_cases.gain_checks(0.95, driven_cases.GAIN_REL_ERR)[0]) == "FAIL"
-    assert CK.status(driven_cases.gain_checks(1.0, 0.02)[1]) == "FAIL"
-    assert CK.status(driven_cases.gain_checks(1.0, 0.2, full=False)[1]) == "info"
+    assert all(checks.status(c) == "pass" for c in driven_cases.gain_checks(1.0, driven_cases.GAIN_REL_ERR))
+    assert checks.status(driven_cases.gain_checks(1.05, driven_cases.GAIN_REL_ERR)[0]) == "FAIL"
+    assert checks.status(driven_cases.gain_checks(0.95, driven_cases.GAIN_REL_ERR)[0]) == "FAIL"
+    assert checks.status(driven_cases.gain_checks(1.0, 0.02)[1]) == "FAIL"
+    assert checks.status(driven_cases.gain_checks(1.0, 0.2, full=False)[1]) == "info"
 
 
 def _snap_and_cap(rec):
@@ -186,12 +187,12 @@ def _snap_and_cap(rec):
 
 def _bad_plate_values_are_flagged(rec):
     cap, snap = _snap_and_cap(rec)
-    assert CK.status(cap) == "pass" and CK.status(snap) == "pass", (cap, snap)
+    assert checks.status(cap) == "pass" and checks.status(snap) == "pass", (cap, snap)
     # the same checks with one capped search, or a snap of 100 x the bound (either sign)
-    scale = (snap["tolerance"] - probes.engine_contact_floor()) / (CK.SNAP_ULPS * CK.EPS)
-    assert CK.status(probes.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
+    scale = (snap["tolerance"] - probes.engine_contact_floor()) / (checks.SNAP_ULPS * checks.EPS)
+    assert checks.status(probes.plate_contact_checks("p", 0.0, 1, scale)[0]) == "FAIL"
     for bad in (100 * snap["tolerance"], -100 * snap["tolerance"]):
-        assert CK.status(probes.plate_contact_checks("p", bad, 0, scale)[1]) == "FAIL"
+        assert checks.status(probes.plate_contact_checks("p", bad, 0, scale)[1]) == "FAIL"
 
 
 @slow
@@ -293,14 +294,15 @@ def test_energy_drift_checks_catch_a_drift_and_a_large_walk():
     """A round-off walk (0.05 eps per event, as measured) passes; a drift of 2 x DRIFT_ULPS per
     event fails the drift check; a walk 1000 x round-off breaks the sqrt(n) envelope."""
     ok = exact_cases.energy_drift_checks(*_energy_walk(2000, 0.05, 0.0))
-    assert [CK.status(c) for c in ok] == ["pass", "pass", "info"]
+    assert [checks.status(c) for c in ok] == ["pass", "pass", "info"]
     assert ok[2]["value"] == pytest.approx(0.05, rel=0.1)        # the step is recovered from the increments
     drift = exact_cases.energy_drift_checks(*_energy_walk(2000, 0.05, 2 * exact_cases.DRIFT_ULPS))
-    assert CK.status(drift[0]) == "FAIL"
+    assert checks.status(drift[0]) == "FAIL"
     walk = exact_cases.energy_drift_checks(*_energy_walk(2000, 1000.0, 0.0))
-    assert CK.status(walk[1]) == "FAIL"
+    assert checks.status(walk[1]) == "FAIL"
     # too short to decide a drift of the tolerance's size: inconclusive, never a pass
-    assert CK.status(exact_cases.energy_drift_checks(*_energy_walk(3, 50.0, 0.0, events_per_block=10))[0]) == "inconclusive"
+    drift = exact_cases.energy_drift_checks(*_energy_walk(3, 50.0, 0.0, events_per_block=10))
+    assert checks.status(drift[0]) == "inconclusive"
 
 
 # ============================================================================= theory
@@ -341,9 +343,9 @@ def test_psi_mc_is_sized_to_its_tolerance_and_catches_a_wrong_psi():
     assert 0.6 / math.sqrt(n) == pytest.approx(theory_cases.PSI_MC_ERR * theory_cases.PSI_MC_TOL, rel=1e-3)
     err = theory_cases.PSI_MC_ERR * theory_cases.PSI_MC_TOL
     row = ("sine", 3.0, 1.0, err, 1.0, n)
-    assert CK.status(theory_cases.psi_mc_checks([row])[0]) == "pass"
-    assert CK.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.03, err, 1.0, n)])[0]) == "FAIL"
-    assert CK.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.0, 0.01, 1.0, 100)])[0]) == "inconclusive"
+    assert checks.status(theory_cases.psi_mc_checks([row])[0]) == "pass"
+    assert checks.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.03, err, 1.0, n)])[0]) == "FAIL"
+    assert checks.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.0, 0.01, 1.0, 100)])[0]) == "inconclusive"
 
 
 @unit
@@ -351,17 +353,17 @@ def test_FG_finite_for_tiny_theta():
     """Below theta = 1.1e-16, 1 - theta rounds to 1; Lam must use ln(theta) (it gave NaN)."""
     for th in (5e-324, 1e-300, 1e-30, 1e-17):
         with np.errstate(all="ignore"):
-            assert float(T.G(th)) == pytest.approx(1.0, rel=1e-15)
-            assert float(T.F(th, 0.5)) == pytest.approx(1.0, rel=1e-15)
+            assert float(theory.G(th)) == pytest.approx(1.0, rel=1e-15)
+            assert float(theory.F(th, 0.5)) == pytest.approx(1.0, rel=1e-15)
 
 
 @unit
 def test_solver_extreme_wall_dissipation_is_clear():
     with np.errstate(all="ignore"):
         try:
-            r = T.solve(1, 1.18e-3, 4.8e-2, 0.9, 0.0, "triangle", 10.0, 1e5)
+            r = theory.solve(1, 1.18e-3, 4.8e-2, 0.9, 0.0, "triangle", 10.0, 1e5)
         except Exception as e:           # only a named model error is acceptable
-            assert isinstance(e, T.TheoryError), repr(e)
+            assert isinstance(e, theory.TheoryError), repr(e)
             return
     assert r.converged and 0 < r.theta < 1e-10 and math.isfinite(r.T_z)
 
@@ -374,7 +376,7 @@ def test_psi_range():
 @slow
 def test_psi_against_independent_monte_carlo():
     r = run("theory_psi_mc")
-    assert r.passed and all(CK.status(c) == "pass" for c in r.checks)
+    assert r.passed and all(checks.status(c) == "pass" for c in r.checks)
     assert all(v <= theory_cases.PSI_MC_TOL / 3 for k, v in r.metrics.items() if k.endswith("_rel_err"))
 
 
@@ -405,12 +407,12 @@ def test_cli_bad_input(tmp_path, name, override, key):
 def test_bad_input_checks_can_fail():
     """The cli_* checks on what a wrong exit, message or output would give."""
     good = input_cases.bad_cli_checks(2, "error: invalid parameter 'e_p': restitution", "e_p", False, [])
-    assert CK.all_pass(good)
+    assert checks.all_pass(good)
     for bad in (input_cases.bad_cli_checks(1, "error: invalid parameter 'e_p'", "e_p", False, []),
                 input_cases.bad_cli_checks(2, "error: invalid parameter 'e_w'", "e_p", False, []),
                 input_cases.bad_cli_checks(2, "error: --e-p", "e_p", True, []),
                 input_cases.bad_cli_checks(2, "error: --e-p", "e_p", False, ["run.nc.tmp"])):
-        assert not CK.all_pass(bad)
+        assert not checks.all_pass(bad)
 
 
 @slow
@@ -486,7 +488,7 @@ def test_summary_and_markdown_are_generated_from_results(tmp_path):
     with xr.open_dataset(tmp_path / "summary.nc") as ds:
         assert list(ds["case"].values) == ["tall_flight_static", "cli_restitution", "made_up"]
         back = record.dataset_to_records(ds.load())[0]
-        assert [CK.status(c) for c in back.checks] == [CK.status(c) for c in recs[0].checks] and back.checks
+        assert [checks.status(c) for c in back.checks] == [checks.status(c) for c in recs[0].checks] and back.checks
         assert ds["passed"].values.tolist() == [int(recs[0].passed), int(recs[1].passed), 0]
         assert ds["wall_s"].attrs["units"] == "s" and ds.attrs["n_cases"] == 3
     md = tmp_path / "STABILITY.md"

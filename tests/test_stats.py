@@ -16,8 +16,8 @@ import pytest
 from scipy import stats as st
 from scipy.signal import lfilter
 
-from granular import engine as E
-from granular import run as R
+from granular import engine
+from granular import run
 from granular import stats
 from granular.params import Diagnostics, Physics, RunControl
 
@@ -166,17 +166,17 @@ def md_runs():
     runs, series = [], []
     with pytest.MonkeyPatch.context() as mp:
         kept = {}
-        orig = R._theta
+        orig = run._theta
 
         def spy(S):                       # the last, longest call is _dataset's on the whole sample
             if S.shape[0] >= kept.get("n", 0):
                 kept["n"], kept["S"] = S.shape[0], np.array(S)
             return orig(S)
 
-        mp.setattr(R, "_theta", spy)
+        mp.setattr(run, "_theta", spy)
         for seed in SEEDS:
             kept.clear()
-            ds = R.simulate(MD_PHYS, RunControl(seed=seed, **MD_CTRL), Diagnostics(profiles=False, budget=True))
+            ds = run.simulate(MD_PHYS, RunControl(seed=seed, **MD_CTRL), Diagnostics(profiles=False, budget=True))
             runs.append(ds)
             series.append(kept["S"])
     return runs, series
@@ -206,7 +206,7 @@ MD_CTRL_ADAPTIVE = dict(MD_CTRL, t_warmup=100.0, dt_sample=0.01, tau_fraction=0.
 @pytest.fixture(scope="module")
 def md_runs_adaptive():
     """The same runs with the sampling interval chosen from the warm-up's correlation time."""
-    return [R.simulate(MD_PHYS, RunControl(seed=seed, **MD_CTRL_ADAPTIVE), Diagnostics(profiles=False, budget=True))
+    return [run.simulate(MD_PHYS, RunControl(seed=seed, **MD_CTRL_ADAPTIVE), Diagnostics(profiles=False, budget=True))
             for seed in SEEDS]
 
 
@@ -245,8 +245,8 @@ def test_md_naive_error_bars_fail_the_same_check(md_runs):
     runs, series = md_runs
     v, e_naive, e_block = [], [], []
     for ds, S in zip(runs, series):
-        txy = 0.5 * (S[:, E.S_TX] + S[:, E.S_TY])
-        tz = S[:, E.S_TZ]
+        txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
+        tz = S[:, engine.S_TZ]
         r = txy.mean() / tz.mean()
         assert r == pytest.approx(float(ds["theta"]), rel=1e-12)          # the series behind the run's theta
         v.append(r)
@@ -279,7 +279,7 @@ def test_md_error_trace_falls_like_one_over_sqrt_time(md_runs):
 def _run(**ctrl):
     c = dict(t_warmup=1.0, t_sample=200.0, dt_sample=2.0e-3, min_t_sample=0.0, progress_s=0.0, seed=7)
     c.update(ctrl)
-    return R.simulate(MD_PHYS, RunControl(**c), Diagnostics(profiles=False, budget=False))
+    return run.simulate(MD_PHYS, RunControl(**c), Diagnostics(profiles=False, budget=False))
 
 
 @pytest.mark.unit
@@ -294,7 +294,7 @@ def test_loose_target_stops_early_with_target():
     assert rel < target and tr[-1] == pytest.approx(rel, rel=1e-12)    # the file records what it achieved
     # ... at the first evaluation that may stop (from batch MIN_BATCHES on; theta's error is
     # evaluated on run.next_evaluation's schedule, every batch once the target is near)
-    may_stop = (ds["trace_sim_time"].values >= R.MIN_BATCHES * 200.0 / R.N_BATCHES * (1 - 1e-9)) \
+    may_stop = (ds["trace_sim_time"].values >= run.MIN_BATCHES * 200.0 / run.N_BATCHES * (1 - 1e-9)) \
         & ds["trace_theta_plateau"].values.astype(bool)
     assert may_stop[-1] and np.all(tr[may_stop][:-1] >= target)
 
@@ -320,9 +320,9 @@ def test_tiny_cpu_budget_stops_with_max_cpu_s():
 def test_without_target_or_budget_runs_to_t_sample():
     ds = _run(t_sample=20.0, target_rel_err=0.0, max_cpu_s=0.0)
     assert ds.attrs["stop_reason"] == "t_sample"
-    assert 20.0 * (1 - 1 / R.N_BATCHES) <= ds.attrs["sim_time_s"] <= 20.0   # whole batches
+    assert 20.0 * (1 - 1 / run.N_BATCHES) <= ds.attrs["sim_time_s"] <= 20.0   # whole batches
     schedule, nb = [], 1
-    while nb < R.N_BATCHES:
+    while nb < run.N_BATCHES:
         schedule.append(nb)
-        nb = R.next_evaluation(nb, math.nan, 0.0)
+        nb = run.next_evaluation(nb, math.nan, 0.0)
     assert ds.sizes["trace"] == len(schedule) + 1             # the schedule, and the last batch

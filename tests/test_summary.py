@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from granular import checks as CK
-from granular import summary as SU
+from granular import checks
+from granular import summary
 
 pytestmark = pytest.mark.unit
 
@@ -31,7 +31,7 @@ def fig3(shift50, err50=0.001, icpt=0.0, icpt_noise=0.0005):
                     "vary_rp_sigma": ("b", sig[3:]), "vary_rp_theta": ("b", th[3:]),
                     "vary_rp_theta_err": ("b", np.full(3, icpt_noise)), "inset_theta_eq11": 0.80},
                    coords={"e_p": EPS})
-    return SU.comparison(df, {"fig3": d})
+    return summary.comparison(df, {"fig3": d})
 
 
 def claim_line(md, start):
@@ -71,7 +71,7 @@ def test_fig3_inset_intercept_with_its_error():
 def test_weighted_line_recovers_intercept_and_error():
     rng = np.random.default_rng(3)
     x = np.linspace(0, 1, 20)
-    fits = [SU.weighted_line(x, 0.1 + 2 * x + 0.01 * rng.standard_normal(x.size), np.full(x.size, 0.01))
+    fits = [summary.weighted_line(x, 0.1 + 2 * x + 0.01 * rng.standard_normal(x.size), np.full(x.size, 0.01))
             for _ in range(400)]
     icpts = np.array([f[0] for f in fits])
     err = float(np.mean([f[1] for f in fits]))
@@ -85,19 +85,19 @@ def fig2_md(kurt, n_pp):
     d.attrs.update(hist_z_lo=0.0, hist_z_hi=5e-3)
     sc = xr.Dataset({"hist_samples": 1e7, "n_collisions_pp": n_pp, "N": 50, "sim_time_s": 1000.0,
                      "dt_sample": 2e-3})
-    return SU.comparison(pd.DataFrame(), {"fig2": d}, scenes={"fig2": sc})
+    return summary.comparison(pd.DataFrame(), {"fig2": d}, scenes={"fig2": sc})
 
 
 def test_fig2_kurtosis_uses_its_standard_error():
     # layer share 1e7 / (50 x 5e5) = 0.4; 2 x 5e5 renewals -> n_eff 4e5, sigma_kappa = 0.0077
-    assert SU.layer_independent_samples(xr.Dataset({"hist_samples": 1e7, "n_collisions_pp": 5e5, "N": 50,
-                                                    "sim_time_s": 1000.0, "dt_sample": 2e-3})) == pytest.approx(4e5)
+    assert summary.layer_independent_samples(xr.Dataset({"hist_samples": 1e7, "n_collisions_pp": 5e5, "N": 50,
+                                                         "sim_time_s": 1000.0, "dt_sample": 2e-3})) == pytest.approx(4e5)
     line = lambda md: claim_line(md, "- Paper: the velocity components")     # noqa: E731
     assert line(fig2_md(3.01, 5e5)).endswith("**agrees within errors**")
     assert "but the deviation is significant" in line(fig2_md(2.86, 5e5))    # 18 sigma, 4.7 %
     assert line(fig2_md(2.5, 5e5)).endswith("**disagrees**")                 # passed the old |k-3| <= 0.5
     assert line(fig2_md(2.86, 50)).endswith("**agrees within errors**")      # few renewals: large error
-    assert "n/a" in line(SU.comparison(pd.DataFrame(), {"fig2": fig2_md.__globals__["xr"].Dataset(
+    assert "n/a" in line(summary.comparison(pd.DataFrame(), {"fig2": fig2_md.__globals__["xr"].Dataset(
         {f"{k}_{c}": 1.0 for c in "xyz" for k in ("width2", "T_layer", "kurtosis")})}))
 
 
@@ -107,7 +107,7 @@ def test_fig4_each_level():
                                 T_z=0.5 * scale, T_z_err=5 * err, theory_T_z=0.5, rel_dev_T_xy=scale - 1,
                                 rel_dev_T_z=scale - 1, n_collisions=1.0, cpu_time_s=1.0) for N in (10, 20, 50)])
         d = xr.Dataset({"N_peak_theory": 20.0, "N_peak_md": 20.0})
-        return claim_line(SU.comparison(df, {"fig4": d}), "- Paper: MD compares")
+        return claim_line(summary.comparison(df, {"fig4": d}), "- Paper: MD compares")
     assert md(1.001, 1e-3).endswith("**agrees within errors**")
     assert "but the deviation is significant" in md(1.03, 1e-5)
     assert md(1.2, 1e-5).endswith("**disagrees**") and "3 disagrees" not in md(1.2, 1e-5)
@@ -124,7 +124,8 @@ def test_fig4_corrected_model_is_judged_from_n35_on():
                              theory_T_z=0.4, rel_dev_T_xy=0.25, rel_dev_T_z=0.25, corr_T_xy=0.1 / scale,
                              corr_T_z=0.5 / scale, n_collisions=1.0, cpu_time_s=1.0))
         d = xr.Dataset({"N_peak_theory": 20.0, "N_peak_md": 50.0})
-        return claim_line(SU.comparison(pd.DataFrame(rows), {"fig4": d}), "- Not in the paper: the corrected model")
+        return claim_line(summary.comparison(pd.DataFrame(rows), {"fig4": d}),
+                          "- Not in the paper: the corrected model")
     good, bad = md(1.0), md(1.08)
     assert "at N ≥ 35: 4 agrees within errors: **agrees within errors**" in good
     assert "at every N:" in good and "2 disagrees" in good            # N = 10, T_xy and T_z
@@ -139,7 +140,7 @@ def test_validity_markdown_marks_knudsen_points_and_judges_the_rest():
     for v in ("T_xy", "T_z"):
         d[f"{v}_dev"] = (("model", "point"), [[-0.4, -0.2, -0.15], [0.3, 0.01, -0.07]])
         d[f"{v}_dev_err"] = (("model", "point"), np.full((2, 3), 0.005))
-    md = SU.validity_markdown(d)
+    md = summary.validity_markdown(d)
     assert "| validity_a | 10 | 0.50 (K) |" in md and "| validity_a | 100 | 3.00 |" in md
     assert "- corrected: outside the Knudsen regime, largest |deviation| 7.0%; 2 of 4 values within 5 %." in md
     assert "- paper: outside the Knudsen regime, largest |deviation| 20.0%; 0 of 4 values within 5 %." in md

@@ -547,7 +547,7 @@ def test_e2e_validation_outputs(e2e):
     """rules/validation.smk: one file per validation scene with its checks, the speed file, the
     figure and VALIDATION.md generated from them (every check of the files is a table row)."""
     import xarray as xr
-    from granular import validation as V
+    from granular import validation
     d, _ = e2e
     res = d / "results/test"
     cfg = load(TEST_CONFIG)["validation"]
@@ -558,8 +558,8 @@ def test_e2e_validation_outputs(e2e):
             assert ds.attrs.get("code_version") and ds.attrs.get("engine_version") and "git_commit" in ds.attrs, p
             missing = [v for v in ds.data_vars if ds[v].dtype.kind in "fiu" and "units" not in ds[v].attrs]
             assert not missing, (p, missing)
-            checks = V.read_checks(ds)
-        assert checks and all(V.status(c) in ("pass", "FAIL", "inconclusive", "info") for c in checks)
+            checks = validation.read_checks(ds)
+        assert checks and all(validation.status(c) in ("pass", "FAIL", "inconclusive", "info") for c in checks)
         assert all(math.isfinite(c["tolerance"]) for c in checks)
         rows += len(checks)
         assert (res / "logs/validation" / f"{scene}.log").exists()

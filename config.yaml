@@ -63,28 +63,24 @@ scenes:
   fig1a:
     description: "Fig. 1a: T_i(z), sine drive, reflecting side walls (e_w = 1)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]   # printed model, sqrt 2 variant, corrected model
     diagnostics: {profiles: true, budget: true}
     control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig1b:
     description: "Fig. 1b: T_i(z), sine drive, dissipative side walls (e_p = e_w = 0.95)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.95, e_w: 0.95}
-    theory_models: [paper, kinetic, corrected]   # printed model, sqrt 2 variant, corrected model
     diagnostics: {profiles: true, budget: true}
     control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig2:
     description: "Fig. 2: velocity distributions in the layer 0 < z < 5 mm (fig1a system, f = 30 Hz, L = 4.8 cm)"
     physics: {drive: sine, f: 30.0, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]   # printed model, sqrt 2 variant, corrected model
     diagnostics: {profiles: true, hist: true, hist_z_lo: 0.0, hist_z_hi: 5.0e-3, hist_v_max: 4.0, hist_bins: 200, budget: true}
     control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
 
   fig3:
     description: "Fig. 3: theta = T_xy/T_z vs e_p for N = 20, 50 (fig1a geometry, e_w = 1, f matched so T_z is constant)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]   # printed model, sqrt 2 variant, corrected model
     grid:
       e_p: [0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.93, 0.95, 0.97, 0.99]
       N: [20, 50]
@@ -96,7 +92,6 @@ scenes:
   fig3_inset:
     description: "Fig. 3 inset: theta vs local solid fraction sigma at e_p = 0.9, varying N (r_p = 1.18 mm) or r_p (N = 50)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]   # printed model, sqrt 2 variant, corrected model
     grid:
       - N: [10, 20, 35, 50, 70, 100]
       - r_p: [0.5e-3, 0.7e-3, 0.9e-3, 1.18e-3, 1.4e-3, 1.7e-3]

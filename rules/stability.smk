@@ -17,7 +17,9 @@ STABILITY_VERSION = fingerprint(Path(workflow.basedir) / "scripts/stability.py")
 
 STAB_RUNNER = ("run_case", "write_case")  # granular.stability.runner functions every case job runs
 # what the `stability` target (and `all`) builds: nothing without a stability section
-STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md"] if "stability" in config else []
+# (the summary too: in a fresh clone the committed STABILITY.md exists, and only a missing input
+# of it makes Snakemake rebuild the cases)
+STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md", f"{RESULTS}/stability/summary.nc"] if "stability" in config else []
 
 
 wildcard_constraints:

@@ -17,26 +17,21 @@ defaults:
 scenes:
   fig1a:
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 10, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]
     diagnostics: {profiles: true, budget: true}
   fig1b:
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 10, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.95, e_w: 0.95}
-    theory_models: [paper, kinetic, corrected]
     diagnostics: {profiles: true, budget: true}
   fig2:
     physics: {drive: sine, f: 30.0, a: 1.0e-3, N: 10, r_p: 1.18e-3, L: 4.8e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]
     diagnostics: {profiles: true, hist: true, hist_z_lo: 0.0, hist_z_hi: 5.0e-3, hist_v_max: 4.0, hist_bins: 40, budget: true}
   fig3:
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 10, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]
     grid: {e_p: [0.7, 0.9], N: [5, 10]}
     match_frequency: {ref_e_p: 0.9, ref_f: 72.648, digits: 5}
     diagnostics: {budget: true}
     theory: {e_p: {linspace: [0.5, 1.0, 11]}}
   fig3_inset:
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 10, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
-    theory_models: [paper, kinetic, corrected]
     grid:
       - N: [5, 10]
       - r_p: [1.0e-3, 1.18e-3]

@@ -99,4 +99,4 @@ def test_simulation_breakdown_sums_the_phases_and_the_rest(tmp_path):
     md = precision.cost_markdown({"total": {"measured": 1, "jobs": 1, "cpu_time_s": 1.0, "wall_time_s": 1.0,
                                             "max_rss_mb": 1.0, "wall_time_2cores_estimate_s": 1.0},
                                   "per_figure": {}, "per_rule": {}, "missing": [], "simulate_breakdown": b})
-    assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| outside the script | 2.4 | 26.7% |" in md
+    assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| rest (benchmark minus phases) | 2.4 | 26.7% |" in md

@@ -213,12 +213,17 @@ def test_envs_consistent():
 @pytest.mark.slow
 @pytest.mark.parametrize("args", [(), TEST_ARGS], ids=["config.yaml", "config_test.yaml"])
 def test_dry_run(args, tmp_path):
+    """Every rule is planned, also in a fresh clone, where the committed paper_figures/ (reports
+    and PNGs) already exist: Snakemake must still rebuild them all from new results."""
+    import shutil
     d = copy_repo(tmp_path / "repo")
+    shutil.copytree(ROOT / "paper_figures", d / "paper_figures")
     r = snakemake(d, "-n", *args)
     assert r.returncode == 0, r.stdout + r.stderr
     for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5", "fig6",
                  "summary", "theory_accuracy", "error_vs_runtime", "cost_table", "validation_scene",
-                 "validation_speed", "validation_report", "all"):
+                 "validation_speed", "validation_report", "stability_case", "stability_summary",
+                 "render_stability", "all"):
         assert re.search(rf"^{rule}\s+\d+", r.stdout, re.M), rule
 
 

@@ -306,12 +306,14 @@ def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
         tot_b = max(b["benchmark_cpu_s"], 1e-9)
         lines += ["## Where a simulation's CPU time goes", "",
                   f"Summed over {b['runs']} simulate jobs, from each run file's `cost_*_cpu_s` attributes "
-                  "(scripts/simulate.py and granular.run time each phase); the rest of the jobs' benchmark CPU "
-                  "time is spent outside the script (Snakemake starting the job).", "",
+                  "(scripts/simulate.py and granular.run time each phase with the process's own CPU clock, "
+                  "which includes Snakemake's script preamble). The last rows compare with Snakemake's "
+                  "benchmark files, which sample the job's CPU time every few seconds and so miss part of "
+                  "it: a negative 'rest' is that sampling error, not time spent elsewhere.", "",
                   "| phase | CPU time [s] | share of the jobs' CPU time |", "|---|---:|---:|"]
         for k, label in SIM_PHASES:
             lines.append(f"| {label} | {_fmt_s(b['phases_cpu_s'][k])} | {b['phases_cpu_s'][k] / tot_b:.1%} |")
-        lines += [f"| outside the script | {_fmt_s(b['outside_cpu_s'])} | {b['outside_cpu_s'] / tot_b:.1%} |",
+        lines += [f"| rest (benchmark minus phases) | {_fmt_s(b['outside_cpu_s'])} | {b['outside_cpu_s'] / tot_b:.1%} |",
                   f"| **all simulate jobs (benchmarks)** | {_fmt_s(b['benchmark_cpu_s'])} | 100% |", ""]
     if t["missing"]:
         lines += ["## Missing benchmarks", "", "Jobs without a benchmark file (not run in this results/ tree):", ""]

@@ -450,11 +450,11 @@ def test_e2e_every_output_exists_opens_and_carries_units_and_provenance(e2e):
             assert "git_commit" in ds.attrs, p
             missing = [v for v in ds.data_vars if ds[v].dtype.kind in "fiu" and "units" not in ds[v].attrs]
             assert not missing, (p, missing)
-    for i in range(1, 6):
+    for i in range(1, 7):
         for ext in ("pdf", "png"):
             f = res / "paper_figures" / f"fig{i}.{ext}"
             assert f.exists() and f.stat().st_size > 1000, f
-    assert (res / "paper_figures/COMPARISON.md").read_text().count("## Fig.") == 5
+    assert (res / "paper_figures/COMPARISON.md").read_text().count("## Fig.") == 6             # fig1 .. fig6
     for rule in ("numba_cache", "summary", "fig3"):
         assert list((res / "logs").rglob(f"{rule}*.log")), rule
         assert list((res / "benchmarks").rglob(f"{rule}*.tsv")), rule
@@ -745,8 +745,8 @@ def test_git_commit_is_dirty_for_code_not_for_regenerated_figures(tmp_path):
 @pytest.mark.e2e
 def test_e2e_a_comment_reruns_nothing_and_a_function_only_its_dependants(e2e):
     """Fingerprints follow the code, not the text: comments, docstrings and formatting rerun nothing
-    (not even the edited script's own rule); a new function in theory.py reruns what imports the
-    theory, and no simulation or engine-only stability case."""
+    (not even the edited script's own rule); a new function in the theory reruns what imports the
+    theory and what uses its files, and no simulation or engine-only stability case."""
     d, _ = e2e
     eng, th, sim = (d / "scripts/granular/engine.py", d / "scripts/granular/theory/solver.py", d / "scripts/simulate.py")
     saved = {p: p.read_text() for p in (eng, th, sim)}
@@ -760,7 +760,9 @@ def test_e2e_a_comment_reruns_nothing_and_a_function_only_its_dependants(e2e):
         jobs = planned_jobs(d, *TEST_ARGS)
         rules = {r for r, _ in jobs}
         assert {"theory", "fig5", "summary", "theory_accuracy"} <= rules, rules
-        assert not rules & {"simulate", "aggregate", "numba_cache", "fig1", "fig2", "validation_scene"}, rules
+        # no simulation reruns, nor what only the simulations feed; figures that plot the theory's
+        # files (fig1's theory levels, ...) follow the rerun theory jobs, as Snakemake propagates them
+        assert not rules & {"simulate", "aggregate", "numba_cache", "validation_scene", "validation_speed"}, rules
         cases = {Path(o).stem for r, o in jobs if r == "stability_case"}
         assert cases == {"theory_theta_ep"}, cases          # not long_elastic, tall_flight_static, ...
     finally:

@@ -142,3 +142,15 @@ def test_the_real_rules_import_what_they_should():
             assert "engine" not in mods, case
         if case in ("long_elastic", "tall_flight_static", "collapse_hcs_ep0.5", "grazing_hf"):
             assert "theory" not in mods, case
+
+
+@pytest.mark.unit
+def test_a_script_covers_the_sibling_modules_it_imports(pkg):
+    """An entry script's helper next to it (scripts/_helpers.py) is part of the script's fingerprint."""
+    (pkg / "_helpers.py").write_text("def save(x):\n    return x\n")
+    (pkg / "s2.py").write_text("from _helpers import save\nfrom granular.c import fc\nsave(fc())\n")
+    before, c_only = fp.fingerprint(pkg / "s2.py"), fp.fingerprint("c")
+    edit(pkg / "_helpers.py", "return x", "return x  # a comment")
+    assert fp.fingerprint(pkg / "s2.py") == before
+    edit(pkg / "_helpers.py", "return x", "return 2 * x")
+    assert fp.fingerprint(pkg / "s2.py") != before and fp.fingerprint("c") == c_only

@@ -146,16 +146,36 @@ def _module_parts(modules):
 def fingerprint(*targets) -> str:
     """Fingerprint of scripts (paths ending in ``.py``) and/or modules (``"engine"`` or
     ``"granular.engine"``) with their import closure."""
-    modules, parts = set(), []
+    modules, parts, scripts = set(), [], []
     for t in targets:
         t = str(t)
         if t.endswith(".py"):
-            path = Path(t)
-            parts.append((path.name, normalised(path.read_text())))
-            modules |= _script_modules(path)
+            scripts.append(Path(t))
         else:
             modules.add(t if t.startswith(PACKAGE) else f"{PACKAGE}.{t}")
-    return _hash(parts + _module_parts(modules))
+    seen = set()
+    while scripts:                      # a script and the sibling modules it imports (e.g. _helpers.py)
+        path = scripts.pop()
+        if path.resolve() in seen:
+            continue
+        seen.add(path.resolve())
+        parts.append((path.name, normalised(path.read_text())))
+        modules |= _script_modules(path)
+        scripts += _sibling_imports(path)
+    return _hash(sorted(parts) + _module_parts(modules))
+
+
+def _sibling_imports(path: Path) -> list:
+    """Modules next to a script that it imports (``import _helpers``, ``from _helpers import run``)."""
+    out = []
+    for node in ast.walk(_parse(path.read_text())):
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+            [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else []
+        for name in names:
+            sib = path.parent / f"{name.split('.')[0]}.py"
+            if sib.is_file() and sib.resolve() != path.resolve():
+                out.append(sib)
+    return out
 
 
 def source_fingerprint(path) -> str:

@@ -91,14 +91,6 @@ def mock_snakemake(rule: str, configfile=None, **wildcards):
     return smk
 
 
-def save_figure(snakemake, data, plot):
-    """A figure rule's outputs (pdf, png and the data as netCDF) from its data; returns the data."""
-    from granular.figures import save
-    out = snakemake.output
-    save(data, out.pdf, out.png, out.data, plot)
-    return data
-
-
 def run(main, rule: str, cli=None, **wildcards):
     """Call ``main(snakemake, log)`` with Snakemake's object, or else ``cli()`` (a user tool's
     command line; its return value is the exit code), or else the mock of ``rule`` for the

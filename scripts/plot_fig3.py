@@ -2,13 +2,13 @@
 
 By hand: python scripts/plot_fig3.py [configfile=...]   (mocks rule ``fig3``, scripts/_helpers.py)
 """
-from _helpers import run, save_figure
+from _helpers import run
 from granular import figures
 
 
 def main(snakemake, log):
     (sc, inset), (th, th_inset) = figures.open_all(snakemake.input.scenes), figures.open_all(snakemake.input.theory)
-    d = save_figure(snakemake, figures.fig3_data(sc, th, inset, th_inset), figures.plot_fig3)
+    d = figures.save_outputs(snakemake.output, figures.fig3_data(sc, th, inset, th_inset), figures.plot_fig3)
     log(f"fig3: theta_md = {d['theta_md'].values.round(4).tolist()}")
 
 

@@ -2,13 +2,13 @@
 
 By hand: python scripts/plot_fig4.py [configfile=...]   (mocks rule ``fig4``, scripts/_helpers.py)
 """
-from _helpers import run, save_figure
+from _helpers import run
 from granular import figures
 
 
 def main(snakemake, log):
     (sc,), (th,) = figures.open_all(snakemake.input.scenes), figures.open_all(snakemake.input.theory)
-    d = save_figure(snakemake, figures.fig4_data(sc, th), figures.plot_fig4)
+    d = figures.save_outputs(snakemake.output, figures.fig4_data(sc, th), figures.plot_fig4)
     log(f"fig4: T_xy peak at N = {float(d['N_peak_theory'])} (theory), {float(d['N_peak_md'])} (MD)")
 
 

@@ -5,14 +5,14 @@ deviations from the MD.
 
 By hand: python scripts/plot_fig6.py [configfile=...]   (mocks rule ``fig6``, scripts/_helpers.py)
 """
-from _helpers import run, save_figure
+from _helpers import run
 from granular import figures
 
 
 def main(snakemake, log):
     from granular.theory import CORRECTIONS, fluxes
     (sc,), (th,) = figures.open_all(snakemake.input.scenes), figures.open_all(snakemake.input.theory)
-    d = save_figure(snakemake, figures.fig6_data(sc, th, fluxes, CORRECTIONS), figures.plot_fig6)
+    d = figures.save_outputs(snakemake.output, figures.fig6_data(sc, th, fluxes, CORRECTIONS), figures.plot_fig6)
     for q in figures.FLUXES:
         log(f"fig6 {q} ratio, last step: {d[f'{q}_ratio'].isel(step=-1).values.round(3).tolist()}")
 

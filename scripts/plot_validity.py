@@ -3,14 +3,14 @@ the held-out scenes (validity_*), with the Knudsen points (few pair collisions b
 
 By hand: python scripts/plot_validity.py [configfile=...]   (mocks rule ``validity``, scripts/_helpers.py)
 """
-from _helpers import run, save_figure
+from _helpers import run
 from granular import figures
 
 
 def main(snakemake, log):
     scenes = snakemake.input.scenes
     names = [figures.scene_name(p) for p in scenes]
-    d = save_figure(snakemake,
+    d = figures.save_outputs(snakemake.output,
                     figures.validity_data(figures.open_all(scenes), figures.open_all(snakemake.input.theory), names),
                     figures.plot_validity)
     if snakemake.output.get("md"):

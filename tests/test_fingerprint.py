@@ -124,7 +124,7 @@ def test_function_fingerprint_covers_what_the_function_uses(pkg):
 
 
 def _modules(script):
-    return {m.split(".")[-1] for m in fp.closure(fp._script_modules(SCRIPTS / script))}
+    return {m.split(".")[-1] for m in fp.script_modules(SCRIPTS / script)}   # what its fingerprint covers
 
 
 @pytest.mark.slow
@@ -132,6 +132,8 @@ def test_the_real_rules_import_what_they_should():
     """The simulations do not depend on the theory, the plots of Figs. 1-4 neither; Fig. 5 and the
     summary do. (A change here changes which jobs an edit reruns: check it is meant.)"""
     assert _modules("simulate.py") == {"granular", "engine", "io", "params", "run", "stats"}
+    assert _modules("numba_cache.py") <= {"granular", "engine", "io", "params", "run", "stats"}
+    assert not {m for m in _modules("aggregate.py") if m.startswith("fig")}
     assert "theory" not in _modules("plot_fig1.py") | _modules("plot_fig2.py") | _modules("aggregate.py")
     assert "theory" in _modules("plot_fig5.py") and "theory" in _modules("summary.py")
     assert "engine" not in _modules("theory.py")

@@ -153,16 +153,31 @@ def fingerprint(*targets) -> str:
             scripts.append(Path(t))
         else:
             modules.add(t if t.startswith(PACKAGE) else f"{PACKAGE}.{t}")
-    seen = set()
-    while scripts:                      # a script and the sibling modules it imports (e.g. _helpers.py)
-        path = scripts.pop()
+    for path in _with_siblings(scripts):
+        parts.append((path.name, normalised(path.read_text())))
+        modules |= _script_modules(path)
+    return _hash(sorted(parts) + _module_parts(modules))
+
+
+def _with_siblings(scripts) -> list:
+    """The scripts and the sibling modules they import (e.g. scripts/_helpers.py), transitively."""
+    todo, seen, out = [Path(p) for p in scripts], set(), []
+    while todo:
+        path = todo.pop()
         if path.resolve() in seen:
             continue
         seen.add(path.resolve())
-        parts.append((path.name, normalised(path.read_text())))
-        modules |= _script_modules(path)
-        scripts += _sibling_imports(path)
-    return _hash(sorted(parts) + _module_parts(modules))
+        out.append(path)
+        todo += _sibling_imports(path)
+    return out
+
+
+def script_modules(path) -> list[str]:
+    """The granular modules a script's fingerprint covers: its imports', and its sibling modules'."""
+    mods = set()
+    for p in _with_siblings([path]):
+        mods |= _script_modules(p)
+    return closure(mods)
 
 
 def _sibling_imports(path: Path) -> list:

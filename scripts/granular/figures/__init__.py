@@ -8,7 +8,7 @@ fingerprint does not follow the theory. One module per figure (``fig1`` ... ``fi
 ``validity``) and ``common`` (shared helpers); every name is re-exported here.
 """
 from .common import (OFF_SCALE_MARKERS, PHYS_NUMBERS, T_UNITS, axis_limits, finish, mark_off_scale,  # noqa: F401
-                     open_all, save, scene_name, squeeze_theory, theory_at, variant_series,
+                     open_all, save, save_outputs, scene_name, squeeze_theory, theory_at, variant_series,
                      _theta_asymptote)
 from .fig1 import fig1_data, plot_fig1, valid_bins  # noqa: F401
 from .fig2 import fig2_data, fit_gaussian, layer_temperature, plot_fig2, _gauss  # noqa: F401

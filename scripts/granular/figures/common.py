@@ -61,6 +61,12 @@ def save(ds, pdf, png, data_path, plot):
     plt.close(fig)
 
 
+
+def save_outputs(output, data, plot):
+    """A figure rule's outputs (``output.pdf``, ``.png``, ``.data``: netCDF) from its data; returns the data."""
+    save(data, output.pdf, output.png, output.data, plot)
+    return data
+
 def axis_limits(values, errors=None, max_err=math.inf, include=(), pad=0.05):
     """(lo, hi) covering value +- error of every point with error <= ``max_err`` (NaNs skipped) and
     the numbers in ``include``, widened by ``pad`` of the span on each side. Points with a larger

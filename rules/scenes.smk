@@ -30,13 +30,14 @@ rule aggregate:
 
 
 rule theory:
-    """The paper's model (eqs. 4, 5, 8-13) on the scene's theory grid."""
+    """The model on the scene's theory grid: as printed (eqs. 4, 5, 8-13) and the scene's other models."""
     output:
         theory_file("{scene}"),
     params:
         scene=lambda w: w.scene,
         grid=lambda w: PLAN.scenes[w.scene].theory_grid,
         models=lambda w: PLAN.scenes[w.scene].theory_models,
+        corrections=lambda w: PLAN.scenes[w.scene].theory_corrections,
         code_version=code_version("theory.py"),
     log:
         logs(f"theory/{{scene}}"),

@@ -239,8 +239,17 @@ def test_held_out_scenes_are_planned_apart_with_their_theory_models():
     cfg["validity_scenes"]["fig4"] = cfg["scenes"]["fig4"]
     with pytest.raises(wf.ConfigError, match="both under scenes"):
         wf.plan(cfg)
+    assert wf.plan(load(ROOT / "config.yaml")).scenes["fig4"].theory_corrections is None     # all of them
     del cfg["validity_scenes"]["fig4"], cfg["scenes"]["fig4"]["theory_models"]
     assert wf.plan(cfg).scenes["fig4"].theory_models == ["paper"]
+    cfg["scenes"]["fig4"]["theory_corrections"] = ["kinetic_flux", "enskog"]
+    assert wf.plan(cfg).scenes["fig4"].theory_corrections == ["kinetic_flux", "enskog"]
+    assert not list(_validator().iter_errors(cfg))
+    cfg["scenes"]["fig4"]["theory_corrections"] = ["kinetik_flux"]
+    assert list(_validator().iter_errors(cfg))                                     # a misspelt name
+    from granular.theory import CORRECTIONS
+    enum = load(SCHEMA)["$defs"]["scene"]["properties"]["theory_corrections"]["items"]["enum"]
+    assert enum == list(CORRECTIONS)                                              # the schema follows the code
 
 
 @pytest.mark.slow

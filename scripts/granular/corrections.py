@@ -292,9 +292,10 @@ def add_variants(ds, axes, dims, defaults, psi_model, corrections):
                 r = theory.solve(**pt, psi_model=psi_model, model=mod, corrections=cs)
             except theory.TheoryError:
                 continue
-            for k in theory.VARIANT_NAMES:
-                vd[k][(iv,) + idx] = getattr(r, k)
             vconv[(iv,) + idx] = int(r.converged)
+            if r.converged:           # a solution that did not converge is no prediction: left NaN
+                for k in theory.VARIANT_NAMES:
+                    vd[k][(iv,) + idx] = getattr(r, k)
     for k in theory.VARIANT_NAMES:
         u, ln = theory._ATTRS[k]
         ds[k + "_variant"] = (["variant"] + dims, vd[k], {"units": u, "long_name": ln + " (model variant)"})

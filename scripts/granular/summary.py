@@ -412,7 +412,8 @@ def theory_point(N, r_p, L, e_p, e_w, drive, f, a, g):
     out = {f"theory_{k}": float(ds[k].values.reshape(-1)[0]) for k in QUANTITIES}
     c = solve(int(N), float(r_p), float(L), float(e_p), float(e_w), str(drive), float(a), float(f), g=float(g),
               model="corrected")
-    out.update(corr_T_xy=float(c.T_xy), corr_T_z=float(c.T_z), corr_theta=float(c.theta))
+    ok = bool(c.converged)                 # an unconverged solve is no prediction
+    out.update({f"corr_{k}": float(getattr(c, k)) if ok else math.nan for k in QUANTITIES})
     return out
 
 

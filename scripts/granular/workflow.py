@@ -247,6 +247,7 @@ class Scene:
     theory_grid: dict             # {param: [values]} for granular.theory.theory_grid
     description: str = ""
     theory_models: list = field(default_factory=lambda: ["paper"])   # theory_grid(models=...)
+    theory_corrections: list | None = None   # theory_grid(corrections=...): None = all of them
     held_out: bool = False        # from `validity_scenes:` (target `validity`, not part of `all`)
 
 
@@ -334,6 +335,7 @@ def plan(config: dict, match_frequency=None) -> Plan:
                              theory_grid=_theory_grid(base, grid, sc.get("theory")),
                              description=sc.get("description", ""),
                              theory_models=list(sc.get("theory_models") or ["paper"]),
+                             theory_corrections=list(sc["theory_corrections"]) if sc.get("theory_corrections") else None,
                              held_out=name in held_out)
     runs = {}
     for key, reqs in requests.items():

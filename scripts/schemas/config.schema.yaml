@@ -295,3 +295,11 @@ $defs:
         uniqueItems: true
         items: {enum: [paper, kinetic, corrected]}
         default: [paper]
+      theory_corrections:
+        description: >
+          the corrections of the corrected model, in order (a subset of granular.theory.CORRECTIONS;
+          default: all of them; `python scripts/theory.py --list-corrections`)
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [kinetic_flux, plate_momentum, accessible_area, contact_cut, wall_momentum, enskog]}

@@ -127,9 +127,9 @@ def test_fig4_corrected_model_is_judged_from_n35_on():
         return claim_line(summary.comparison(pd.DataFrame(rows), {"fig4": d}),
                           "- Not in the paper: the corrected model")
     good, bad = md(1.0), md(1.08)
-    assert "at N ≥ 35: 4 agrees within errors: **agrees within errors**" in good
+    assert "at N ≥ 35 (the comparison's chosen cut): 4 agrees within errors: **agrees within errors**" in good
     assert "at every N:" in good and "2 disagrees" in good            # N = 10, T_xy and T_z
-    assert "at N ≥ 35: 2 agrees within errors, 2 disagrees: **disagrees**" in bad
+    assert "at N ≥ 35 (the comparison's chosen cut): 2 agrees within errors, 2 disagrees: **disagrees**" in bad
 
 
 def test_validity_markdown_marks_knudsen_points_and_judges_the_rest():

@@ -271,7 +271,7 @@ def ingredients(T_xy, T_z, N, r_p, L, e_p, e_w, drive, a, f, g=theory.G_DEFAULT,
     nu_pp = fpp * 0.5 * math.pi * (2 * r_p) ** 2 * gbar * N * N * g / (2 * L * L * T_z)
     return {"nu_plate": nu_plate, "dE_plate": q["Q_in"] / nu_plate, "dp_plate": dp_plate,
             "nu_wall": nu_wall, "dE_wall": q["Q_w"] / nu_wall, "nu_pp": nu_pp,
-            "pp_per_plate": nu_pp / nu_plate}
+            "pp_per_plate": 2.0 * nu_pp / nu_plate}   # a particle's pair collisions per plate collision
 
 
 # =============================================================================== grid output

@@ -20,7 +20,8 @@ COLUMNS_UNITS = {   # the parameters' units from granular.params ("": none, e.g.
     "corr_theta": "1", "corr_T_xy": "m2 s-2", "corr_T_z": "m2 s-2", "dev_corr_theta_sigma": "1",
     "dev_corr_T_xy_sigma": "1", "dev_corr_T_z_sigma": "1", "rel_dev_corr_theta": "1", "rel_dev_corr_T_xy": "1",
     "rel_dev_corr_T_z": "1",
-    "n_collisions": "1", "cpu_time_s": "s", "sim_time_s": "s", "stop_reason": "",
+    "n_collisions": "1", "n_collisions_pp": "1", "n_collisions_plate": "1", "cpu_time_s": "s", "sim_time_s": "s",
+    "stop_reason": "",
 }
 QUANTITIES = ("theta", "T_xy", "T_z")
 
@@ -48,7 +49,7 @@ def scene_points(name, ds):
         for out, src in (("theta", "theta"), ("T_xy", "T_xy_mean"), ("T_z", "T_z_mean")):
             row[out] = float(p[src])
             row[out + "_err"] = float(p[src + "_err"])
-        for c in ("n_collisions", "cpu_time_s", "sim_time_s"):
+        for c in ("n_collisions", "n_collisions_pp", "n_collisions_plate", "cpu_time_s", "sim_time_s"):
             row[c] = float(p[c]) if c in p else math.nan
         row["stop_reason"] = str(p["stop_reason"].values) if "stop_reason" in p else ""
         rows.append(row)
@@ -163,7 +164,7 @@ def weighted_line(x, y, err):
     return float(b[0]), float(math.sqrt(cov[0, 0])), float(b[1]), float(math.sqrt(cov[1, 1])), chi2
 
 
-N_DILUTE_FIG4 = 35   # Fig. 4: the corrected model is judged from here on (the Knudsen regime below)
+N_DILUTE_FIG4 = 35   # Fig. 4: the corrected model is judged from here on (a chosen cut, reported with pp/plate)
 
 
 def _inset_corrected(df, d, theta_eq11):
@@ -353,11 +354,17 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
                 L += [f"| {r['N']} | {r['T_xy']:.4g} ± {r['T_xy_err']:.2g} | {r['corr_T_xy']:.4g} | {vx['rel']:+.1%} | "
                       f"{vx['sigma']:+.1f} | {r['T_z']:.4g} ± {r['T_z_err']:.2g} | {r['corr_T_z']:.4g} | "
                       f"{vz['rel']:+.1%} | {vz['sigma']:+.1f} |"]
-            L += ["", f"- Not in the paper: the corrected model against the MD at N ≥ {N_DILUTE_FIG4}: "
-                  f"{_claim(big_lv, rel_tol)}; at every N: {_claim(all_lv, rel_tol)}. Below N ≈ {N_DILUTE_FIG4} "
-                  "a particle has fewer than about 2 pair collisions per plate collision (Knudsen regime): the "
-                  "dilute-gas picture of homogeneous, Maxwellian temperatures does not hold there, and no "
-                  "correction is fitted to it."]
+            pp = ""
+            if {"n_collisions_pp", "n_collisions_plate"} <= set(sub.columns):
+                s_ = sub.sort_values("N")
+                ratio = 2.0 * s_["n_collisions_pp"].values / s_["n_collisions_plate"].values
+                pp = (" A particle's pair collisions per plate collision (2 n_pp / n_plate, measured): "
+                      + ", ".join(f"{n}: {x:.2f}" for n, x in zip(s_["N"].values, ratio)) + ".")
+            L += ["", f"- Not in the paper: the corrected model against the MD at N ≥ {N_DILUTE_FIG4} (the "
+                  f"comparison's chosen cut): {_claim(big_lv, rel_tol)}; at every N: {_claim(all_lv, rel_tol)}. "
+                  "Towards small N the gas becomes a Knudsen gas (particles go from plate to plate with ever "
+                  "fewer pair collisions between): the dilute-gas picture of homogeneous, Maxwellian "
+                  f"temperatures fails there, and no correction is fitted to it.{pp}"]
         if "T_z_kinetic_theory_at_md" in d:
             big = sub["N"].values >= 20
             devs = {v: (sub[v].values / d[f"{v}_kinetic_theory_at_md"].sel(N=sub["N"].values).values - 1)

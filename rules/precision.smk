@@ -1,5 +1,5 @@
 # Error against run time: the theory's accuracy table, the work-precision figure and the
-# cost table. Included at the end of the Snakefile (uses PLAN, RESULTS, FIGURES, FIGS, FIGURE_SCENES).
+# cost table. Included by the Snakefile (uses PLAN, RESULTS, FIGURES, FIGS, FIGURE_SCENES).
 #
 #   theory_accuracy   results/theory/accuracy.nc          F, G error and time per method
 #   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc

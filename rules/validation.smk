@@ -6,7 +6,7 @@
 #   validation         the target: all of the above (also part of `all`)
 #
 # Settings and tolerances: the `validation:` section of config.yaml (schema-checked). Uses RESULTS,
-# FIGURES and code_version() of the Snakefile.
+# FIGURES and code_version() (rules/common.smk).
 
 VALIDATION = config.get("validation", {})
 VALIDATION_SCENES = [s for s in ("elastic", "haff", "gravity", "plate") if s in VALIDATION]

@@ -3,11 +3,10 @@
 By hand: python scripts/cost_table.py [configfile=...]   (mocks rule ``cost_table``, scripts/_helpers.py)
 """
 import json
-from pathlib import Path
 
 from _helpers import run
 from granular import precision
-from granular.io import provenance
+from granular.io import provenance, write_text
 
 
 def main(snakemake, log):
@@ -21,13 +20,11 @@ def main(snakemake, log):
     t = precision.cost_tables(jobs, groups)
     t["simulate_breakdown"] = precision.simulation_breakdown(list(snakemake.input.runs), t["jobs"])
     md, data = snakemake.output.md, snakemake.output.data
-    Path(md).parent.mkdir(parents=True, exist_ok=True)
-    Path(md).write_text(precision.cost_markdown(t))
-    Path(data).parent.mkdir(parents=True, exist_ok=True)
+    write_text(precision.cost_markdown(t), md)
     t["units"] = {"cpu_time_s": "s", "wall_time_s": "s", "max_rss_mb": "MB", "cpu_time": "s", "s": "s",
                   "max_rss": "MB"}
     t["provenance"] = provenance()
-    Path(data).write_text(json.dumps(t, indent=1, sort_keys=True, default=float))
+    write_text(json.dumps(t, indent=1, sort_keys=True, default=float), data)
     tot = t["total"]
     log(f"cost: {tot['measured']}/{tot['jobs']} jobs, CPU {tot['cpu_time_s']:.1f} s, "
         f"missing {len(t['missing'])}")

@@ -8,7 +8,7 @@ from pathlib import Path
 from _helpers import run
 from granular import validation
 from granular.figures import open_all
-from granular.io import git_commit
+from granular.io import git_commit, write_text
 
 
 def main(snakemake, log):
@@ -26,7 +26,7 @@ def main(snakemake, log):
     versions = {k: v for ds in datasets.values() for k, v in ds.attrs.items() if k.endswith("version")}
     text += (f"\nProvenance: git {git_commit()}; "
              + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())) + "\n")
-    Path(out.md).write_text(text)
+    write_text(text, out.md)
     n = sum(len(validation.read_checks(ds)) for ds in datasets.values())
     log(f"validation: {n} checks from {len(datasets)} scenes -> {out.pdf}, {out.md}")
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from _helpers import run
 from granular import summary
 from granular.figures import open_all
-from granular.io import provenance
+from granular.io import provenance, write_text
 
 
 def main(snakemake, log):
@@ -18,8 +18,7 @@ def main(snakemake, log):
     df = summary.table(sc, summary.theory_point)
     summary.write_csv(df, csv, provenance())
     text = summary.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05), scenes=sc)
-    Path(md).parent.mkdir(parents=True, exist_ok=True)
-    Path(md).write_text(text)
+    write_text(text, md)
     log(f"summary: {len(df)} MD points -> {csv}, {md}")
 
 

@@ -213,7 +213,7 @@ def test_plate_momentum_limits():
         for gm in (20.0, 60.0):
             Mt, H = corrections.plate_moments(gm, drive)
             assert abs(Mt - (1 + 2 / gm**2)) < 5e-6 and 0 < H - 1 < 1.0 / gm**2   # re-hits: O(gamma^-2)
-    # triangle closed forms against the numerical ballistic model of theory.py (extra moments)
+    # triangle closed forms against the numerical ballistic model of granular.theory.plate (extra moments)
     y = np.array([0.3, 1.5, 2.5, 3.5])
     _, J, P, Hh = theory.plate_flux_integrals(4 * y, "triangle", extra=True)
     assert np.allclose(P / J / 4, [2 * 1.3, (1.5**2 + 6 - 1) / 1.5, (3 * 2.5**2 - 15 + 11) / 2.5, 2 * (3.5**2 + 1) / 3.5],

@@ -84,16 +84,15 @@ def table(scenes: dict, theory_point):
 
 def write_csv(df, path, provenance: dict):
     """CSV with a commented header: units of every column and the provenance."""
-    from pathlib import Path
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w") as fh:
-        fh.write("# summary of every MD point vs the model; read with pandas.read_csv(path, comment='#')\n")
-        fh.write("# units: " + "; ".join(f"{c}={COLUMNS_UNITS[c] or '-'}" for c in df.columns) + "\n")
-        fh.write("# provenance: " + "; ".join(f"{k}={v}" for k, v in provenance.items()) + "\n")
-        df.to_csv(fh, index=False, float_format="%.10g")
-    tmp.replace(path)
+    from .io import atomic_write
+
+    def write(tmp):
+        with open(tmp, "w") as fh:
+            fh.write("# summary of every MD point vs the model; read with pandas.read_csv(path, comment='#')\n")
+            fh.write("# units: " + "; ".join(f"{c}={COLUMNS_UNITS[c] or '-'}" for c in df.columns) + "\n")
+            fh.write("# provenance: " + "; ".join(f"{k}={v}" for k, v in provenance.items()) + "\n")
+            df.to_csv(fh, index=False, float_format="%.10g")
+    return atomic_write(path, write)
 
 
 # --------------------------------------------------------------------------- COMPARISON.md

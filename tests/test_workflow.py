@@ -217,7 +217,12 @@ def test_dry_run(args, tmp_path):
     and PNGs) already exist: Snakemake must still rebuild them all from new results."""
     import shutil
     d = copy_repo(tmp_path / "repo")
-    shutil.copytree(ROOT / "paper_figures", d / "paper_figures")
+    tracked = subprocess.run(["git", "ls-files", "paper_figures"], cwd=ROOT, capture_output=True, text=True)
+    files = tracked.stdout.split() if tracked.returncode == 0 and tracked.stdout.strip() else \
+        [str(p.relative_to(ROOT)) for p in (ROOT / "paper_figures").iterdir() if p.suffix != ".pdf"]   # .gitignore
+    for f in files:                            # what a fresh clone has (not this clone's generated PDFs)
+        (d / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, d / f)
     r = snakemake(d, "-n", *args)
     assert r.returncode == 0, r.stdout + r.stderr
     for rule in ("numba_cache", "simulate", "aggregate", "theory", "fig1", "fig2", "fig3", "fig4", "fig5", "fig6",

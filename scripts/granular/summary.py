@@ -403,7 +403,19 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
             L += [f"| `{st}` | {d['step_added'].values[k]} | " + " | ".join(cells) + " |"]
         L += ["", "A ratio of 1 means the model's flux formula, at the measured temperatures, equals the MD's "
               "measured flux; what stays away from 1 after the last step is not explained by the derived "
-              "corrections.", ""]
+              "corrections."]
+        dilute = d["N"].values >= N_DILUTE_FIG4
+        if dilute.any():
+            last = {q: d[f"{q}_ratio"].values[-1][dilute] for q in ("Q_in", "Q_pp", "Q_w", "Q_z")}
+            span = ", ".join(f"{q} {np.nanmin(v):.3f} … {np.nanmax(v):.3f}" for q, v in last.items())
+            L += ["", f"Why (N ≥ {N_DILUTE_FIG4}, after the last step: {span}): the plate input, the pair "
+                  "dissipation and the wall loss are accounted for by the corrections; Q_z, the energy the "
+                  "pair collisions move from the vertical to the horizontal directions, stays above the MD. The "
+                  "model takes the temperatures as uniform, but the pair collisions happen near the plate, "
+                  "where θ is higher than the box average, so eq. (8) at the box's θ transfers too much; "
+                  "that keeps the corrected T_z a few per cent low (Fig. 4). Below that N the gas is a "
+                  "Knudsen gas and every flux departs (scripts/granular/MODEL.md, 'Not corrected')."]
+        L += [""]
     L += ["## Cost", "", f"{len(df)} MD points, {df['n_collisions'].sum():.3g} collisions, "
           f"{df['cpu_time_s'].sum():.0f} CPU s of event loop (shared runs counted once per scene)." if len(df) else "", ""]
     return "\n".join(L)

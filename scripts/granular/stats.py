@@ -1,37 +1,9 @@
 """Statistical errors of time averages from correlated series.
 
-``blocking_error`` is the automated blocking method (Flyvbjerg & Petersen 1989, with the
-plateau chosen by Jonsson's test, Phys. Rev. E 98, 043304 (2018)): the series is repeatedly
-averaged in pairs; the first blocking level where the remaining lag-1 correlations are
-consistent with zero (a chi-square test on Jonsson's M_j statistic, level alpha) is the plateau.
-
-At that level we do NOT take the plain naive error of the blocks (Jonsson's estimate) but
-correct it for the lag-1 correlation ``rho_k`` that is still left between neighbouring blocks:
-``var = s_k / (n_k - 1) * max(1 + 2 rho_k', 1)``, with ``rho_k' = rho_k + (1 + 3 rho_k) / n_k``
-(the Marriott-Pope bias of a lag-1 autocorrelation estimated around the sample mean). Why: the
-test has little power; it accepts the first level where ``n_k rho_k^2`` is not significant, i.e.
-``rho_k`` up to ~2/sqrt(n_k), and the plain estimate then misses the factor ``1 + 2 rho_k``. At
-block sizes beyond the exponential correlation time the block means are correlated at lag 1
-only (higher lags decay like exp(-B/tau)), so the lag-1 term is the missing piece. Measured on
-AR(1) series (400 realisations each; ratio <err^2> / exact variance of the mean, +- its SE):
-
-    phi   n      Jonsson (correct=False)   this (correct=True)
-    0.0   2^14   1.001 +- 0.001            1.008 +- 0.001
-    0.5   2^14   0.900 +- 0.003            1.008 +- 0.003
-    0.9   2^14   0.825 +- 0.006            1.021 +- 0.008
-    0.99  2^14   0.652 +- 0.008            1.008 +- 0.016
-    0.99  2^16   0.760 +- 0.007            1.008 +- 0.009
-
-The alternatives were worse: taking the plain estimate one level above the plateau (0.91 at
-phi = 0.9, 0.81 at phi = 0.99), or a stricter test (alpha = 0.1: 0.86, 0.71; alpha = 0.5:
-0.84, 0.75 and much noisier). The floor at 1 means the correction never lowers the error below
-the classic blocking value (conservative for anti-correlated blocks; +0.8 % in variance on
-white noise). tests/test_stats.py checks the recovery and that the naive and the uncorrected
-estimators fail the same check.
-
-Every sample is used: a level with an odd number of blocks drops its OLDEST block before
-pairing (earlier versions kept only the last 2^floor(log2 n) samples); the estimate at level k
-refers to the n_k 2^k samples used there and is rescaled to the full length.
+``blocking_error``: automated blocking (Flyvbjerg & Petersen 1989; plateau by Jonsson's test, Phys.
+Rev. E 98, 043304 (2018)), with the plateau value corrected for the lag-1 correlation left between
+blocks. The derivation, the AR(1) measurements behind the correction and the rejected
+alternatives are in MODEL.md, "Error bars (stats.py)"; tests/test_stats.py checks the estimator.
 """
 from __future__ import annotations
 

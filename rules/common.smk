@@ -84,16 +84,15 @@ def error_scene_runs():
 
 def cost_jobs():
     """Every job of the plan with its rule and benchmark file, and the jobs of each figure's cone."""
-    B = f"{RESULTS}/benchmarks"
-    jobs = {"numba_cache": {"rule": "numba_cache", "benchmark": f"{B}/numba_cache.tsv"}}
+    jobs = {"numba_cache": {"rule": "numba_cache", "benchmark": benchmarks("numba_cache")}}
     runs = sorted({k for s in SCENES for k in PLAN.scene_runs(s)})  # not the held-out (validity) runs
     for key in runs:
-        jobs[f"simulate/{key}"] = {"rule": "simulate", "benchmark": f"{B}/simulate/{key}.tsv"}
+        jobs[f"simulate/{key}"] = {"rule": "simulate", "benchmark": benchmarks(f"simulate/{key}")}
     for s in SCENES:
-        jobs[f"aggregate/{s}"] = {"rule": "aggregate", "benchmark": f"{B}/aggregate/{s}.tsv"}
-        jobs[f"theory/{s}"] = {"rule": "theory", "benchmark": f"{B}/theory/{s}.tsv"}
+        jobs[f"aggregate/{s}"] = {"rule": "aggregate", "benchmark": benchmarks(f"aggregate/{s}")}
+        jobs[f"theory/{s}"] = {"rule": "theory", "benchmark": benchmarks(f"theory/{s}")}
     for name in FIGS + ["summary", "theory_accuracy", "error_vs_runtime"]:
-        jobs[name] = {"rule": name, "benchmark": f"{B}/{name}.tsv"}
+        jobs[name] = {"rule": name, "benchmark": benchmarks(name)}
     def scene_cone(scenes):
         runs = sorted({k for s in scenes for k in PLAN.scene_runs(s)})
         return (["numba_cache"] + [f"simulate/{k}" for k in runs]

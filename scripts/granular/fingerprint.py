@@ -61,17 +61,26 @@ def _parse(text: str):   # keyed by the text, so an edited file is parsed anew
     return ast.parse(text)
 
 
-def _defined_names(path: Path) -> set:
-    names = set()
+def _top_level_defs(path: Path) -> dict:
+    """name -> the module-level statements that bind it (defs, classes, assignments, imports)."""
+    defs = {}
     for node in _tree(path).body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
-            names.add(node.name)
+            names = [node.name]
         elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
-            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
-                names.update(n.id for n in ast.walk(t) if isinstance(n, ast.Name))
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names = [n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)]
         elif isinstance(node, (ast.Import, ast.ImportFrom)):
-            names.update((a.asname or a.name).split(".")[0] for a in node.names)
-    return names
+            names = [(a.asname or a.name).split(".")[0] for a in node.names]
+        else:
+            names = []
+        for n in names:
+            defs.setdefault(n, []).append(node)
+    return defs
+
+
+def _defined_names(path: Path) -> set:
+    return set(_top_level_defs(path))
 
 
 def _imported_modules(nodes, package: str, where: str) -> set:
@@ -205,18 +214,7 @@ def _function_parts(module: str, name: str, exclude=()):
     path = _module_path(module)
     if path is None:
         raise FingerprintError(f"module {module!r} does not exist")
-    defs = {}
-    for node in _tree(path).body:
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
-            defs.setdefault(node.name, []).append(node)
-        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
-            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
-                for n in ast.walk(t):
-                    if isinstance(n, ast.Name):
-                        defs.setdefault(n.id, []).append(node)
-        elif isinstance(node, (ast.Import, ast.ImportFrom)):
-            for a in node.names:
-                defs.setdefault((a.asname or a.name).split(".")[0], []).append(node)
+    defs = _top_level_defs(path)
     if name not in defs:
         raise FingerprintError(f"{module} has no top-level {name!r}")
     todo, used, seen = [name], [], set()

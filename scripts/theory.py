@@ -15,6 +15,7 @@ import sys
 
 from _helpers import run
 from granular import theory
+from granular.io import write_netcdf
 from granular.params import describe
 from granular.theory import ParameterError, TheoryError
 
@@ -95,7 +96,7 @@ def cli(argv=None):
                 print(f"{k:10s} {v:.16g}" if not isinstance(v, bool) else f"{k:10s} {v}")
         return 0
     ds = theory.theory_grid(psi_model=args.psi_model, **params)
-    theory.write_dataset(ds, args.out)
+    write_netcdf(ds, args.out)
     print(f"wrote {args.out} ({' x '.join(f'{k}={n}' for k, n in ds.sizes.items())})")
     return 0
 
@@ -121,7 +122,7 @@ def rule_main(snakemake, log):
     ds.attrs.update(provenance())
     ds.attrs["scene"] = str(getattr(p, "scene", ""))
     ds.attrs["code_version"] = str(getattr(p, "code_version", ""))
-    theory.write_dataset(ds, snakemake.output[0])
+    write_netcdf(ds, snakemake.output[0])
     log(f"wrote {snakemake.output[0]} ({' x '.join(f'{k}={n}' for k, n in ds.sizes.items())})")
 
 

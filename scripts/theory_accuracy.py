@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 from _helpers import run
 from granular import theory
-from granular.io import provenance
+from granular.io import provenance, write_netcdf
 
 THETAS = np.array([1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.75, 0.9, 0.99, 0.999999, 1.0, 1.01, 1.2, 1.5])
 E_PS = (0.3, 0.9)
@@ -79,7 +79,7 @@ def main(snakemake, log):
     ds["method"].attrs.update(long_name="evaluation method of the collision integrals")
     ds.attrs.update(theta_grid=THETAS, e_p_values=np.array(E_PS), reference="closed form in mpmath, 50 digits",
                     reference_vs_mpmath_quadrature=ref_check, **provenance())
-    theory.write_dataset(ds, out)
+    write_netcdf(ds, out)
     print(f"reference check (mpmath closed form vs mpmath quadrature): {ref_check:.1e}")
     print(f"{'method':26s} {'max rel err F':>14s} {'max rel err G':>14s} {'time/eval [s]':>14s}")
     for n, f_, g_, t in zip(names, errF, errG, times):

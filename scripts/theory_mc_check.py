@@ -12,6 +12,7 @@ import time
 import numpy as np
 import xarray as xr
 from granular import theory
+from granular.io import write_netcdf
 
 CASES = [(1.0, 0.5), (0.796, 0.9), (0.5, 0.9), (0.2, 0.3), (0.05, 0.0), (1e-3, 0.5), (1.3, 0.7), (0.9, 0.99)]
 
@@ -46,7 +47,7 @@ def main(argv=None):
     ds["e_p"].attrs.update(units="1", long_name="particle-particle restitution coefficient")
     ds["case"].attrs.update(long_name="case index")
     ds.attrs.update(samples_per_case=int(a.samples), seed=a.seed, Conventions="CF-1.8")
-    theory.write_dataset(ds, a.out)
+    write_netcdf(ds, a.out)
     print(f"wrote {a.out}")
     return 0
 

@@ -393,18 +393,17 @@ def test_outputs_get_the_umask_mode(tmp_path):
     """Atomic writes go through a private temporary file; the result must not stay 0600."""
     import os
     import xarray as xr
-    from granular import io, theory
+    from granular import io
     old = os.umask(0o022)
     try:
         io.write_netcdf(xr.Dataset({"x": ("i", [1.0])}), tmp_path / "a.nc")
-        theory.write_dataset(xr.Dataset({"x": ("i", [1.0])}), tmp_path / "b.nc")
         io.write_text("t\n", tmp_path / "c.md")
         os.umask(0o027)
         io.write_text("t\n", tmp_path / "d.md")
     finally:
         os.umask(old)
     modes = {p.name: p.stat().st_mode & 0o777 for p in tmp_path.iterdir()}
-    assert modes == {"a.nc": 0o644, "b.nc": 0o644, "c.md": 0o644, "d.md": 0o640}
+    assert modes == {"a.nc": 0o644, "c.md": 0o644, "d.md": 0o640}
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ paper's. Use it as ``from granular import theory``:
   granular.corrections);
 * ``theory.fluxes(T_xy, T_z, ...)`` / ``theory.ingredients(...)``: the fluxes and collision rates at
   given temperatures; ``theory.theta_elastic(e_p)``: eq. (11);
-* ``theory.theory_grid(N=[...], ...)`` / ``theory.write_dataset``: the ``theory`` rule's dataset;
+* ``theory.theory_grid(N=[...], ...)``: the ``theory`` rule's dataset (written by ``io.write_netcdf``);
 * ``theory.match_frequency``: the frequency matching of Fig. 3.
 
 The modules, one job each: ``integrals`` (F, G of eqs. 8, 10 and their references), ``plate``
@@ -35,7 +35,7 @@ from .energy_fluxes import Q_in, Q_pp, Q_w, Q_z, fluxes, ingredients, _pp_prefac
 from .solver import (PSI_MAX, TheoryResult, delta_elastic, eq11_residual, match_frequency, solve,  # noqa: F401
                      theta_asymptote, theta_elastic, validate, _check_unit, _delta11_scalar, _gamma_from_F,
                      _solve_paper, _theta11_scalar)
-from .grid import GRID_PARAMS, KINETIC_NAMES, VARIANT_NAMES, theory_grid, write_dataset, _ATTRS  # noqa: F401
+from .grid import GRID_PARAMS, KINETIC_NAMES, VARIANT_NAMES, theory_grid, _ATTRS  # noqa: F401
 
 # last: granular.corrections imports this package and reads its names (e.g. G_DEFAULT) at import
 from ..corrections import CORRECTIONS, MODELS  # noqa: F401

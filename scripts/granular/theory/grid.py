@@ -107,9 +107,3 @@ def theory_grid(psi_model="exact", models=("paper",), corrections=None, **lists)
     ds.attrs.update({"title": "van der Meer & Reimann model: eqs. (4), (5), (8)-(13)", "psi_model": psi_model,
                      "Conventions": "CF-1.8"})
     return ds
-
-
-def write_dataset(ds, path):
-    """Write ``ds`` to netCDF atomically, as it is (no CF annotation added)."""
-    from ..io import atomic_write
-    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))

@@ -11,7 +11,20 @@ _unknown_cases = [c for c in STAB_CASES if c not in _stab.CASES]
 if _unknown_cases:
     raise WorkflowError(f"Invalid config: stability.cases: unknown case(s) {_unknown_cases}; "
                         f"known: {_stab.case_names()}")
-STAB_WALL = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_LEVEL]) for c in STAB_CASES}
+# `long` cases need a long run for their full-level claim: inside `all` they run at level quick,
+# and the target `stability_long` runs them at `level` (results/stability/long/, STABILITY_LONG.md)
+STAB_LONG = list(STAB.get("long") or [])
+try:
+    STAB_CASE_LEVEL = _stab.case_levels(STAB_CASES, STAB_LEVEL, STAB_LONG)
+except ValueError as e:
+    raise WorkflowError(f"Invalid config: {e}")
+
+
+def _stab_wall(case, level):
+    return float(STAB.get("wall_s") or _stab.CASES[case]["wall"][level])
+
+
+STAB_WALL = {c: _stab_wall(c, STAB_CASE_LEVEL[c]) for c in STAB_CASES}
 STABILITY_VERSION = fingerprint(Path(workflow.basedir) / "scripts/stability.py")  # summary, report
 
 
@@ -24,10 +37,12 @@ STABILITY_OUTPUTS = [f"{FIGURES}/STABILITY.md", f"{RESULTS}/stability/summary.nc
 
 wildcard_constraints:
     stab_case="|".join(STAB_CASES) if STAB_CASES else "^$",
+    stab_long="|".join(STAB_LONG) if STAB_LONG else "^$",
 
 
 localrules:
     stability,
+    stability_long,
 
 
 rule stability:
@@ -42,7 +57,7 @@ rule stability_case:
         f"{RESULTS}/stability/cases/{{stab_case}}.nc",
     params:
         case=lambda w: w.stab_case,
-        level=STAB_LEVEL,
+        level=lambda w: STAB_CASE_LEVEL[w.stab_case],
         wall_s=lambda w: STAB_WALL[w.stab_case],
         code_version=lambda w: stability_case_version(w.stab_case),
     log:
@@ -104,3 +119,51 @@ rule render_stability:
         "../envs/environment.yaml"
     script:
         "../scripts/render_stability.py"
+
+
+rule stability_long:
+    """Target (not in `all`): the `long` cases at the full level, paper_figures/STABILITY_LONG.md."""
+    input:
+        f"{FIGURES}/STABILITY_LONG.md",
+
+
+use rule stability_case as stability_long_case with:
+    output:
+        f"{RESULTS}/stability/long/{{stab_long}}.nc",
+    params:
+        case=lambda w: w.stab_long,
+        level=STAB_LEVEL,
+        wall_s=lambda w: _stab_wall(w.stab_long, STAB_LEVEL),
+        code_version=lambda w: stability_case_version(w.stab_long),
+    log:
+        logs(f"stability/long/{{stab_long}}"),
+    benchmark:
+        benchmarks(f"stability/long/{{stab_long}}")
+    resources:
+        mem_mb=1000,
+        runtime=lambda w: int(_stab_wall(w.stab_long, STAB_LEVEL) // 60) + 5,
+
+
+use rule stability_summary as stability_long_summary with:
+    input:
+        expand(f"{RESULTS}/stability/long/{{stab_long}}.nc", stab_long=STAB_LONG),
+    output:
+        f"{RESULTS}/stability/long/summary.nc",
+    params:
+        cases=STAB_LONG,
+        stability_version=STABILITY_VERSION,
+    log:
+        logs("stability/long/summary"),
+    benchmark:
+        benchmarks("stability/long/summary")
+
+
+use rule render_stability as render_stability_long with:
+    input:
+        f"{RESULTS}/stability/long/summary.nc",
+    output:
+        report(f"{FIGURES}/STABILITY_LONG.md", category="Summary"),
+    log:
+        logs("stability/long/render"),
+    benchmark:
+        benchmarks("stability/long/render")

@@ -60,7 +60,7 @@ def _cli(argv=None):
 
 
 def rule_main(snakemake, log):
-    if snakemake.rule == "stability_summary":
+    if snakemake.rule in ("stability_summary", "stability_long_summary"):
         runner.combine(list(snakemake.input), snakemake.output[0])
         log(f"summary of {len(snakemake.input)} cases -> {snakemake.output[0]}")
     else:

@@ -434,6 +434,51 @@ def test_workflow_unknown_stability_case(repo_copy):
     assert p.returncode != 0 and "no_such_case" in p.stdout + p.stderr and "Job stats" not in p.stdout
 
 
+@unit
+def test_long_cases_run_quick_in_the_suite():
+    from granular.stability import runner
+    cases = ["tall_flight_static", "strong_shaking_G1600"]
+    assert runner.case_levels(cases, "full", ["strong_shaking_G1600"]) == {
+        "tall_flight_static": "full", "strong_shaking_G1600": "quick"}
+    assert runner.case_levels(cases, "full") == {c: "full" for c in cases}
+    with pytest.raises(ValueError, match="no_such_case"):
+        runner.case_levels(cases, "full", ["no_such_case"])
+    with pytest.raises(ValueError, match="level"):
+        runner.case_levels(cases, "fast")
+
+
+@slow
+def test_workflow_plans_long_cases_only_in_stability_long(repo_copy):
+    """`all` runs a long case at level quick (its usual file); `stability_long` runs only the long
+    cases, at the full level, into their own files and STABILITY_LONG.md."""
+    import re
+    import subprocess
+    import sys
+    import yaml
+    cfg = yaml.safe_load((ROOT / "tests" / "config_test.yaml").read_text())
+    cfg["stability"] = {"level": "full", "cases": ["tall_flight_static", "single_static_elastic"],
+                        "long": ["single_static_elastic"]}
+    (repo_copy / "long_stab.yaml").write_text(yaml.safe_dump(cfg))
+
+    def dry(target):
+        p = subprocess.run([sys.executable, "-m", "snakemake", "-n", target, "--configfile", "long_stab.yaml",
+                            "--replace-workflow-config"], cwd=repo_copy, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stdout + p.stderr
+        return p.stdout
+    out = dry("stability")
+    assert re.search(r"^stability_case\s+2$", out, re.M) and "stability_long_case" not in out
+    assert re.search(r"runtime=%d\b" % (int(runner_wall("single_static_elastic", "quick") // 60) + 5), out)
+    out = dry("stability_long")
+    assert re.search(r"^stability_long_case\s+1$", out, re.M) and not re.search(r"^stability_case\s", out, re.M)
+    assert "stability/long/single_static_elastic.nc" in out and "STABILITY_LONG.md" in out
+    assert re.search(r"runtime=%d\b" % (int(runner_wall("single_static_elastic", "full") // 60) + 5), out)
+
+
+def runner_wall(case, level):
+    from granular.stability import runner
+    return runner.CASES[case]["wall"][level]
+
+
 # ============================================================================= the machinery
 @slow
 def test_wall_clock_guard_reports_a_hang(monkeypatch):

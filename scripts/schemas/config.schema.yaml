@@ -176,6 +176,11 @@ properties:
         items: {type: string, pattern: "^[A-Za-z0-9_.]+$"}
         description: "case names (default: all; `python scripts/stability.py list`); unknown names fail at parse time"
       wall_s: {type: number, exclusiveMinimum: 0, description: "wall-clock guard per case [s] (default: the case's own)"}
+      long:
+        type: array
+        uniqueItems: true
+        items: {type: string, pattern: "^[A-Za-z0-9_.]+$"}
+        description: "cases whose full-level claim needs a long run: level quick inside `all`, `level` in the target stability_long (STABILITY_LONG.md)"
 
 $defs:
   physics:

@@ -51,6 +51,17 @@ def case_names(group=None):
     return [k for k, v in CASES.items() if group is None or v["group"] == group]
 
 
+def case_levels(cases, level, long=()):
+    """The level each case runs at inside the suite: ``level``, except the ``long`` cases, whose
+    full-level claim needs a long run (they run at quick there, and at ``level`` on their own)."""
+    unknown = [c for c in long if c not in cases]
+    if unknown:
+        raise ValueError(f"stability.long: {unknown} not among the cases run")
+    if level not in LEVELS:
+        raise ValueError(f"stability level {level!r}: one of {LEVELS}")
+    return {c: "quick" if c in long else level for c in cases}
+
+
 def run_case_inline(name, level="quick") -> Record:
     """Run a case in this process (no wall-clock guard); exceptions propagate."""
     if level not in LEVELS:

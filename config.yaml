@@ -86,6 +86,9 @@ scenes:
       N: [20, 50]
     match_frequency: {ref_e_p: 0.9, ref_f: 72.648, digits: 5}
     diagnostics: {budget: true}
+    # N = 20 never reaches the target: 3600 s keeps every theta error at or below the release's
+    # (6c63be2: 3000 s with 5x finer sampling; two N = 20 errors came out 2 % and 6 % larger)
+    control: {t_sample: 3600.0}
     theory:
       e_p: {linspace: [0.4, 1.0, 61]}
 
@@ -218,3 +221,5 @@ stability:
   level: full               # quick (seconds per case) | full (minutes; incl. the 1e8-event elastic run)
   # cases: [...]            # default: every case (python scripts/stability.py list)
   # wall_s: 600.0           # wall-clock guard per case (default: the case's own)
+  long: [strong_shaking_G1600]   # its 1 % gain check needs 26000 s simulated (~75 CPU s): level quick
+                                 # in `all`, full in `snakemake -j2 stability_long` (STABILITY_LONG.md)

@@ -3,9 +3,10 @@
 #
 #   theory_accuracy   results/theory/accuracy.nc          F, G error and time per method
 #   error_vs_runtime  paper_figures/error_vs_runtime.*    (terminal target) + results/figures/error_vs_runtime.nc
+#                     paper_figures/ERROR_VS_RUNTIME.md   theta's error x sqrt(job CPU s) per scene
 #   cost_table        paper_figures/COST.md, COST.json    (terminal target; COST.json: the measured
 #                                                         peaks the rules' resources are set from)
-# Helpers (rules/common.smk): PRECISION (the config's `precision` section), error_scene_runs, cost_jobs.
+# Helpers (rules/common.smk): PRECISION (the config's `precision` section), error_scene_runs.
 
 
 rule theory_accuracy:
@@ -34,12 +35,15 @@ rule error_vs_runtime:
     input:
         runs=sorted({p for ps in error_scene_runs().values() for p in ps}),
         accuracy=rules.theory_accuracy.output[0],
+        # the side-by-side measurement against an older tree (scripts/bench_precision.py, not a rule)
+        before=[p for p in [f"{FIGURES}/PRECISION.json"] if os.path.exists(p)],
     output:
         pdf=report(f"{FIGURES}/error_vs_runtime.pdf", caption="../scripts/report/error_vs_runtime.rst",
                    category="Figures"),
         png=report(f"{FIGURES}/error_vs_runtime.png", caption="../scripts/report/error_vs_runtime.rst",
                    category="Figures"),
         data=f"{RESULTS}/figures/error_vs_runtime.nc",
+        md=report(f"{FIGURES}/ERROR_VS_RUNTIME.md", category="Cost"),
     params:
         scene_runs=error_scene_runs(),
         points_per_decade=int(PRECISION["points_per_decade"]),
@@ -69,10 +73,12 @@ rule cost_table:
         md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),
         data=f"{FIGURES}/COST.json",
     params:
-        jobs=cost_jobs()[0],
-        groups=cost_jobs()[1],
-        benchmarks=f"{RESULTS}/benchmarks",  # other rule files' benchmarks found there join the total
-        planned_dirs=["simulate", "aggregate", "theory", "cost_table"],
+        # each target's cone (and `all`: the cone of every input) is read from Snakemake's metadata
+        targets={**{fig: [f"{FIGURES}/{fig}.pdf"] for fig in FIGS + ["error_vs_runtime"]},
+                 "summary": [f"{RESULTS}/summary.csv"]},
+        metadata=".snakemake/metadata",
+        logs=logs("").removesuffix(".log"),
+        benchmarks=benchmarks("").removesuffix(".tsv"),
         code_version=code_version("cost_table.py"),
     log:
         logs("cost_table"),

@@ -1,4 +1,5 @@
-"""Cost table from Snakemake's benchmark files: CPU time and peak memory per rule and per figure.
+"""Cost table from Snakemake's benchmark files: CPU time and peak memory per rule and per figure
+(a figure's jobs: its dependency cone, as Snakemake recorded each job's inputs).
 
 By hand: python scripts/cost_table.py [configfile=...]   (mocks rule ``cost_table``, scripts/_helpers.py)
 """
@@ -11,12 +12,9 @@ from granular.io import provenance, write_text
 
 def main(snakemake, log):
     p = snakemake.params
-    jobs = dict(p.jobs)
-    groups = {k: list(v) for k, v in p.groups.items()}
-    if p.benchmarks:                     # other rule files' jobs join the total
-        extra = precision.other_benchmarks(p.benchmarks, jobs, tuple(p.planned_dirs))
-        jobs.update(extra)
-        groups.setdefault("all", []).extend(extra)
+    targets = {**{k: list(v) for k, v in p.targets.items()}, "all": list(snakemake.input)}
+    records = precision.read_metadata(p.metadata)   # what Snakemake recorded of each job's inputs
+    jobs, groups = precision.recorded_jobs(records, targets, p.logs, p.benchmarks)
     t = precision.cost_tables(jobs, groups)
     t["simulate_breakdown"] = precision.simulation_breakdown(list(snakemake.input.runs), t["jobs"])
     md, data = snakemake.output.md, snakemake.output.data

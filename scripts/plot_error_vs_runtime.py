@@ -1,9 +1,15 @@
 """Work-precision figure: relative error of theta against CPU time (per scene, from the run files'
-error traces) and the theory's F, G accuracy against evaluation time (results/theory/accuracy.nc).
+error traces) and the theory's F, G accuracy against evaluation time (results/theory/accuracy.nc);
+ERROR_VS_RUNTIME.md: theta's error x sqrt(job CPU s) per scene, beside bench_precision's
+side-by-side measurement against an older tree (PRECISION.json) where it has one.
 
 By hand: python scripts/plot_error_vs_runtime.py [configfile=...]   (mocks rule ``error_vs_runtime``)
 """
+import json
+from pathlib import Path
+
 from _helpers import run
+from granular.io import write_text
 from granular import precision
 from granular import figures
 
@@ -15,6 +21,9 @@ def main(snakemake, log):
     (acc,) = figures.open_all([snakemake.input.accuracy])
     d = precision.error_vs_runtime_data(scene_runs, runs, acc, snakemake.params.points_per_decade)
     figures.save(d, out.pdf, out.png, out.data, precision.plot_error_vs_runtime)
+    before = json.loads(Path(snakemake.input.before[0]).read_text()) if snakemake.input.before else {}
+    write_text(precision.merit_markdown(d, before, before_note=f" ({snakemake.input.before[0]})" if before else ""),
+               out.md)
     for s in d["scene"].values:
         e = d.sel(scene=s)
         log(f"{s}: {e['run_key'].item()} stop={e['stop_reason'].item()} "

@@ -88,7 +88,7 @@ def test_resources_cover_the_measured_peaks(slurm_dry_run):
     for rule, mem, runtime, _, bench in slurm_dry_run:
         if rule == "cost_table":
             # the table does not measure itself (it is written before its own benchmark file, and
-            # precision.other_benchmarks skips that file): no row by design; it reads a few hundred
+            # it is not in the cone of its own inputs): no row by design; it reads a few hundred
             # small files (measured at 7f468a1: 0.8 s, 135 MB), so the defaults must do
             assert "cost_table" not in COST["per_rule"]
             assert mem <= 1000 and runtime <= 10, (rule, mem, runtime)

@@ -48,6 +48,27 @@ def test_error_vs_runtime_data_plots_the_traces():
     assert d["time_per_eval_s"].attrs["units"] == "s"
 
 
+def test_merit_is_error_times_sqrt_job_cpu_and_reports_the_side_by_side_gain():
+    t = np.arange(1, 257) * 0.01
+    runs = {"results/runs/sine/a.nc": _run(t, 0.1 / np.sqrt(t)), "results/runs/sine/b.nc": _run(2 * t, 0.1 / np.sqrt(t)),
+            "results/runs/sine/c.nc": _run(3 * t, 0.05 / np.sqrt(t))}
+    for i, r in enumerate(runs.values()):         # job CPU: the sum of the phases (4, 8, 12 s)
+        r.attrs.update({f"cost_{k}_cpu_s": 1.0 * (i + 1) for k in ("startup", "imports", "jit", "event_loop")})
+    acc = xr.Dataset({v: ("method", np.array([1e-16])) for v in ("max_rel_error", "max_rel_error_F", "max_rel_error_G",
+                                                                 "time_per_eval_s")}, coords={"method": ["closed_form"]})
+    d = precision.error_vs_runtime_data({"s1": list(runs)}, runs, acc)
+    rel = np.array([0.1 / np.sqrt(2.56), 0.1 / np.sqrt(2.56), 0.05 / np.sqrt(2.56)])
+    np.testing.assert_allclose(d["run_merit"], rel * np.sqrt([4.0, 8.0, 12.0]))
+    assert float(d["merit"].sel(scene="s1")) == pytest.approx(rel[1] * np.sqrt(8.0))    # the median-cost run b
+    assert float(d["merit_median"].sel(scene="s1")) == pytest.approx(np.median(rel * np.sqrt([4.0, 8.0, 12.0])))
+    before = {"sine/b": {"base": {"merit": 0.03}, "this": {"merit": 0.01}, "merit_gain": 3.0}}
+    md = precision.merit_markdown(d, before)
+    row = next(line for line in md.splitlines() if line.startswith("| `s1`"))
+    assert row.endswith("| 3.00e-02 | 1.00e-02 | 3.00 |") and f"{rel[1] * np.sqrt(8.0):.2e}" in row
+    assert precision.merit_markdown(d).splitlines()[-1].endswith("| - | - | - |")       # no side-by-side run
+    assert math.isnan(precision.job_cpu_s({"cpu_time_s": 1.0}))                         # an old file: unknown
+
+
 def test_cost_tables_sum_per_rule_and_figure(tmp_path):
     def bench(name, s, cpu, rss):
         p = tmp_path / f"{name}.tsv"
@@ -70,9 +91,6 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
     assert t["total"]["wall_time_2cores_estimate_s"] == pytest.approx(100.0)   # the longest job dominates
     md = precision.cost_markdown(t)
     assert "| `simulate` | 2 | 147.0 | 150.0 | 100.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
-    bench("validation/elastic", 5, 4, 100)
-    extra = precision.other_benchmarks(tmp_path, jobs)
-    assert list(extra) == ["validation/elastic"] and extra["validation/elastic"]["rule"] == "validation"
 
 
 def test_figure_starts_where_the_run_trusts_its_error():
@@ -100,3 +118,39 @@ def test_simulation_breakdown_sums_the_phases_and_the_rest(tmp_path):
                                             "max_rss_mb": 1.0, "wall_time_2cores_estimate_s": 1.0},
                                   "per_figure": {}, "per_rule": {}, "missing": [], "simulate_breakdown": b})
     assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| rest (benchmark minus phases) | 2.4 | 26.7% |" in md
+
+
+def test_cones_follow_snakemake_s_record_of_each_job_s_inputs(tmp_path):
+    """Each target's jobs are what Snakemake recorded: a figure's cone follows the inputs of every
+    output back to the sources, a job is named by its log, and a record split into '@' folders (a
+    path too long for one file name) is read too."""
+    import base64
+    import json
+
+    def record(path, rule, inputs, log, max_len=None):
+        b64 = base64.urlsafe_b64encode(path.encode()).decode()
+        parts = [b64] if max_len is None else [b64[i:i + max_len] for i in range(0, len(b64), max_len)]
+        parts = ["@" + x for x in parts[:-1]] + [parts[-1]]
+        f = tmp_path.joinpath("metadata", *parts)
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(json.dumps({"rule": rule, "input": inputs, "log": [log] if log else []}))
+    record("results/numba_cache/ok", "numba_cache", [], "results/logs/numba_cache.log")
+    record("results/runs/a.nc", "simulate", ["results/numba_cache/ok"], "results/logs/simulate/a.log", max_len=20)
+    record("results/runs/b.nc", "simulate", ["results/numba_cache/ok"], "results/logs/simulate/b.log")
+    record("results/scenes/s.nc", "aggregate", ["results/runs/a.nc"], "results/logs/aggregate/s.log")
+    record("figs/f1.pdf", "fig1", ["results/scenes/s.nc", "config.yaml"], "results/logs/fig1.log")
+    record("figs/f2.pdf", "fig2", ["results/runs/b.nc"], None)
+    (tmp_path / "metadata" / "not-base64!").write_text("{}")                    # ignored
+    recs = precision.read_metadata(tmp_path / "metadata")
+    assert set(recs) == {"results/numba_cache/ok", "results/runs/a.nc", "results/runs/b.nc", "results/scenes/s.nc",
+                         "figs/f1.pdf", "figs/f2.pdf"}
+    jobs, groups = precision.recorded_jobs(recs, {"fig1": ["figs/f1.pdf"], "fig2": ["figs/f2.pdf"],
+                                                  "all": ["figs/f1.pdf", "figs/f2.pdf"]},
+                                           "results/logs", "results/benchmarks")
+    assert groups["fig1"] == ["aggregate/s", "fig1", "numba_cache", "simulate/a"]
+    assert groups["fig2"] == ["fig2:figs/f2.pdf", "numba_cache", "simulate/b"]     # a job without a log
+    assert len(groups["all"]) == 6
+    assert jobs["simulate/a"] == {"rule": "simulate", "benchmark": "results/benchmarks/simulate/a.tsv"}
+    assert jobs["fig2:figs/f2.pdf"]["rule"] == "fig2"
+    with pytest.raises(FileNotFoundError, match="drop-metadata"):
+        precision.read_metadata(tmp_path / "nowhere")

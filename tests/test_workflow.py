@@ -659,6 +659,14 @@ def test_e2e_error_vs_runtime_and_cost_table(e2e):
                     assert yi == rel[np.flatnonzero(cpu == xi)[0]]
                 assert x[ok][-1] == cpu[np.isfinite(rel)][-1] and str(e["stop_reason"].values) == run.attrs["stop_reason"]
         assert f.sizes["run"] == sum(len(plan.scene_runs(s)) for s in plan.scenes)
+        md = (res / "paper_figures" / "ERROR_VS_RUNTIME.md").read_text()
+        for s in plan.scenes:                  # the report's merit is the run file's error x sqrt(job CPU s)
+            key = str(f.sel(scene=s)["run_key"].values)
+            with xr.open_dataset(d / key) as run:
+                merit = abs(float(run["theta_err"]) / float(run["theta"])) * math.sqrt(sum(
+                    float(v) for k, v in run.attrs.items() if k.startswith("cost_") and k.endswith("_cpu_s")))
+            row = next(line for line in md.splitlines() if line.startswith(f"| `{s}` |"))
+            assert f"| {merit:.2e} |" in row, (row, merit)
         r = f["ref_theta_rel_err"].values * np.sqrt(f["ref_cpu_time"].values)
         assert r[0] == pytest.approx(r[-1])                                    # the 1/sqrt(t) reference
         assert list(f["method"].values) == list(acc["method"].values)

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -107,18 +108,27 @@ def error_vs_runtime_data(scene_runs: dict, runs: dict, accuracy, per_decade: in
     ds["target_rel_err"] = ("scene", np.array([float(t[4].attrs.get("target_rel_err", 0.0)) for t in traces]))
     ds["trace_slope"] = ("scene", np.array([t[3] for t in traces], dtype=float))
     # every run's end point, per scene (a shared run appears under each scene using it)
-    rs, rk, rc, rr = [], [], [], []
+    rs, rk, rc, rr, rj = [], [], [], [], []
     for s in scenes:
         for key in scene_runs[s]:
             r = runs[key]
             rs.append(s), rk.append(key)
             rc.append(float(r.attrs["cpu_time_s"]))
             rr.append(abs(float(r["theta_err"]) / float(r["theta"])))
+            rj.append(job_cpu_s(r.attrs))
     ds = ds.assign_coords(run=np.arange(len(rk)))
     ds["run_scene"] = ("run", np.array(rs, dtype=str))
     ds["run_run_key"] = ("run", np.array(rk, dtype=str))
     ds["run_cpu_time"] = ("run", np.array(rc, dtype=float))
     ds["run_theta_rel_err"] = ("run", np.array(rr, dtype=float))
+    ds["run_job_cpu_time"] = ("run", np.array(rj, dtype=float))
+    ds["run_merit"] = ds["run_theta_rel_err"] * np.sqrt(ds["run_job_cpu_time"])
+    # per scene: the representative run's merit and the median over the scene's runs
+    ds["merit"] = ("scene", np.array([float(ds["run_merit"].values[(ds["run_scene"].values == s)
+                                                                   & (ds["run_run_key"].values == k)][0])
+                                      for s, k in zip(scenes, reps)]))
+    ds["merit_median"] = ("scene", np.array([float(np.median(ds["run_merit"].values[ds["run_scene"].values == s]))
+                                             for s in scenes]))
     # reference line err = c / sqrt(t) through the geometric mean of the representative end points
     ends = [(t[0][-1], t[1][-1]) for t in traces if t[0].size]
     if ends:
@@ -139,6 +149,7 @@ def error_vs_runtime_data(scene_runs: dict, runs: dict, accuracy, per_decade: in
     units = {"cpu_time": "s", "sim_time": "s", "ref_cpu_time": "s", "run_cpu_time": "s", "time_per_eval_s": "s",
              "theta_rel_err": "1", "ref_theta_rel_err": "1", "run_theta_rel_err": "1",
              "target_rel_err": UNITS["target_rel_err"], "trace_slope": "1", "max_rel_error": "1",
+             "run_job_cpu_time": "s", "run_merit": "s1/2", "merit": "s1/2", "merit_median": "s1/2",
              "max_rel_error_F": "1", "max_rel_error_G": "1"}
     for k, u in units.items():
         ds[k].attrs["units"] = u
@@ -146,6 +157,10 @@ def error_vs_runtime_data(scene_runs: dict, runs: dict, accuracy, per_decade: in
     ds["theta_rel_err"].attrs["long_name"] = "running relative standard error of theta (blocking)"
     ds["trace_slope"].attrs["long_name"] = "d log(rel err) / d log(cpu time) over the trace's last decade"
     ds["ref_theta_rel_err"].attrs["long_name"] = "reference c / sqrt(cpu time)"
+    ds["run_job_cpu_time"].attrs["long_name"] = "CPU time of the whole simulate job (sum of the run's cost_*_cpu_s)"
+    ds["run_merit"].attrs["long_name"] = "figure of merit: theta's relative error x sqrt(job CPU s)"
+    ds["merit"].attrs["long_name"] = "figure of merit of the scene's representative run"
+    ds["merit_median"].attrs["long_name"] = "median figure of merit over the scene's runs"
     ds = annotate(ds)
     ds.attrs.update({"figure": "error_vs_runtime", "points_per_decade": per_decade, "first_batch": FIRST_BATCH,
                      "representative": "median-cost run of each scene (cpu_time_s)", **provenance()})
@@ -208,18 +223,63 @@ def read_benchmark(path):
     return out
 
 
-def other_benchmarks(bench_dir, jobs: dict, skip=("simulate", "aggregate", "theory", "cost_table")):
-    """Benchmark files under ``bench_dir`` that no job of ``jobs`` names (rules of other rule files,
-    e.g. rules/validation.smk), skipping the folders the plan owns (stale runs of old configs):
-    job id = path without .tsv, rule = its first component."""
-    root = Path(bench_dir)
-    known = {str(Path(v["benchmark"])) for v in jobs.values()}
+def read_metadata(metadata_dir) -> dict:
+    """Snakemake's record of each output file it made (``.snakemake/metadata``, file persistence):
+    output path -> {"rule", "input", "log", ...}. A file's name is its path, urlsafe-base64 encoded
+    and cut into '@'-prefixed folders when longer than a file name may be."""
+    import base64
+    import json
+    root = Path(metadata_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no Snakemake metadata (the cost table follows Snakemake's record of "
+                                "each job's inputs; was the workflow run with --drop-metadata?)")
     out = {}
-    for p in sorted(root.rglob("*.tsv")) if root.is_dir() else []:
-        rel = p.relative_to(root).with_suffix("").as_posix()
-        if str(p) not in known and rel.split("/")[0] not in skip:
-            out[rel] = {"rule": rel.split("/")[0], "benchmark": str(p)}
+    for p in root.rglob("*"):
+        if not p.is_file():
+            continue
+        parts = p.relative_to(root).parts
+        try:
+            path = base64.urlsafe_b64decode("".join(x.removeprefix("@") for x in parts)).decode()
+            rec = json.loads(p.read_text())
+        except (ValueError, UnicodeDecodeError):
+            continue                                   # not a record (Snakemake's own bookkeeping)
+        if isinstance(rec, dict) and "rule" in rec:
+            out[os.path.normpath(path)] = rec
     return out
+
+
+def recorded_jobs(records: dict, targets: dict, logs_dir, bench_dir):
+    """The jobs behind each target (name -> its output files), following the recorded inputs of
+    every output back to the sources. A job is named by its log file (results/logs/<id>.log ->
+    <id>, as the rules' logs() and benchmarks() helpers name both), labelled by the id's first
+    component (the rule's folder), and its benchmark is results/benchmarks/<id>.tsv.
+    Returns (jobs: id -> {"rule", "benchmark"}, groups: name -> sorted job ids)."""
+    logs_dir, bench_dir = Path(logs_dir), Path(bench_dir)
+    jobs, groups = {}, {}
+
+    def job_of(rec, path):
+        log = (rec.get("log") or [None])[0]
+        try:
+            jid = Path(log).relative_to(logs_dir).with_suffix("").as_posix()
+        except (TypeError, ValueError):                # no log in results/logs: named by its output
+            jid = f"{rec['rule']}:{path}"
+        jobs.setdefault(jid, {"rule": jid.split("/")[0].split(":")[0],
+                              "benchmark": str(bench_dir / f"{jid}.tsv")})
+        return jid
+
+    for name, files in targets.items():
+        seen, todo, cone = set(), [os.path.normpath(f) for f in files], set()
+        while todo:
+            f = todo.pop()
+            if f in seen:
+                continue
+            seen.add(f)
+            rec = records.get(f)
+            if rec is not None:
+                cone.add(job_of(rec, f))
+                todo.extend(os.path.normpath(x) for x in rec.get("input") or [])
+        groups[name] = sorted(cone)
+    return dict(sorted(jobs.items())), groups
 
 
 def cost_tables(jobs: dict, groups: dict):
@@ -252,6 +312,43 @@ SIM_PHASES = (("startup", "process start and Snakemake's script preamble"), ("im
               ("jit", "loading the JIT cache"), ("setup", "initial state"), ("warmup", "warm-up"),
               ("event_loop", "event loop and sampling"), ("batch_analysis", "in-loop error estimates"),
               ("analysis", "error analysis and dataset"), ("write", "writing the netCDF file"))
+
+
+def job_cpu_s(attrs) -> float:
+    """CPU seconds of a whole simulate job, start-up included: the sum of the run file's
+    ``cost_<phase>_cpu_s`` (NaN for files written before the breakdown existed)."""
+    if "cost_event_loop_cpu_s" not in attrs:
+        return math.nan
+    vals = [float(attrs.get(f"cost_{k}_cpu_s", math.nan)) for k, _ in SIM_PHASES]
+    return float(sum(v for v in vals if math.isfinite(v)))
+
+
+def merit_markdown(d, before: dict | None = None, before_note: str = "") -> str:
+    """The per-scene figure of merit of the work-precision data ``d`` (:func:`error_vs_runtime_data`)
+    as Markdown; ``before``: ``scripts/bench_precision.py``'s JSON (run key -> base/this/merit_gain),
+    measured side by side, for the runs it holds."""
+    before = before or {}
+    lines = ["# Precision per CPU second, per scene", "",
+             "Generated by the `error_vs_runtime` rule from this run's files. Figure of merit: theta's relative "
+             "error x sqrt(CPU s of the whole simulate job, start-up included; the sum of the run file's "
+             "`cost_*_cpu_s`). It does not depend on the run length (error ~ 1/sqrt(t)), so it compares runs of "
+             "any length; smaller is better. Representative run: the scene's median-cost run.", ""]
+    if before:
+        lines += [f"Before/after: `scripts/bench_precision.py` (PRECISION.md) ran the representative runs with the "
+                  f"older tree and this one interleaved{before_note}; its gain is base merit / this merit, "
+                  "both measured there. '-': that run was not measured side by side.", ""]
+    lines += ["| scene | runs | representative run | job CPU s | theta rel. err | merit | median merit of the scene "
+              "| merit before | merit after (side by side) | gain |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for s in d["scene"].values:
+        e = d.sel(scene=s)
+        key = str(e["run_key"].item())
+        m = (d["run_scene"].values == s) & (d["run_run_key"].values == key)
+        b = next((v for k, v in before.items() if key == k or key.endswith(f"/{k}.nc")), None)  # key: a file path
+        side = (f"{b['base']['merit']:.2e} | {b['this']['merit']:.2e} | {b['merit_gain']:.2f}" if b else "- | - | -")
+        lines.append(f"| `{s}` | {int((d['run_scene'].values == s).sum())} | `{key}` | "
+                     f"{float(d['run_job_cpu_time'].values[m][0]):.2f} | {float(d['run_theta_rel_err'].values[m][0]):.2e} | "
+                     f"{float(e['merit']):.2e} | {float(e['merit_median']):.2e} | {side} |")
+    return "\n".join(lines) + "\n"
 
 
 def simulation_breakdown(run_files, jobs: dict):

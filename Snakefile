@@ -39,10 +39,11 @@ try:
 except WorkflowError:  # one line naming the key, instead of Snakemake's dump of the whole schema
     raise WorkflowError(wf.schema_error(config, Path(workflow.basedir) / "scripts/schemas/config.schema.yaml"))
 
-RESULTS = config.get("paths", {}).get("results", "results")
-FIGURES = config.get("paths", {}).get("figures", "paper_figures")
-PLOTS = {"min_count_frac": 1e-3, "max_rel_err": 0.1, "n_sigma_agree": 3.0, "rel_tol_agree": 0.05}
-PLOTS.update(config.get("plots", {}))
+# the workflow's settings have their defaults in the schema (validate() fills them in); the
+# physics, control and diagnostics defaults live in granular.params (the schema describes them)
+RESULTS = config["paths"]["results"]
+FIGURES = config["paths"]["figures"]
+PLOTS = config["plots"]
 
 # One Numba cache for all jobs (inherited by every job's process); the numba_cache rule fills it
 # once, before any simulation, and the engine holds a file lock while compiling.

@@ -69,8 +69,7 @@ def figure_rule_io(fig):
 
 
 # rules/precision.smk (work-precision figure, cost table): its config section and its jobs' files
-PRECISION = {"theory_accuracy_quick": False, "points_per_decade": 8}
-PRECISION.update(config.get("precision", {}))
+PRECISION = config["precision"]  # defaults: the schema
 
 
 def _run_file(key):

@@ -5,7 +5,7 @@
 from granular.stability import runner as _stab  # noqa: E402  (pure Python; the cases import the engine lazily)
 
 STAB = config.get("stability") or {}
-STAB_LEVEL = STAB.get("level", "full")
+STAB_LEVEL = STAB["level"] if STAB else "quick"  # validate() fills `level` in; no section: nothing runs
 STAB_CASES = list(STAB.get("cases") or _stab.case_names())
 _unknown_cases = [c for c in STAB_CASES if c not in _stab.CASES]
 if _unknown_cases:

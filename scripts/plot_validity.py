@@ -16,7 +16,7 @@ def main(snakemake, log):
     if snakemake.output.get("md"):
         from granular.io import write_text
         from granular.summary import validity_markdown
-        write_text(validity_markdown(d, snakemake.params.plots.get("rel_tol_agree", 0.05)), snakemake.output.md)
+        write_text(validity_markdown(d, snakemake.params.plots["rel_tol_agree"]), snakemake.output.md)
     for m in d["model"].values:
         log(f"validity {m}: T_xy dev {d['T_xy_dev'].sel(model=m).values.round(3).tolist()}, "
             f"T_z dev {d['T_z_dev'].sel(model=m).values.round(3).tolist()}")

@@ -17,7 +17,7 @@ def main(snakemake, log):
     figs = dict(zip([Path(p).stem for p in figures], open_all(figures)))
     df = summary.table(sc, summary.theory_point)
     summary.write_csv(df, csv, provenance())
-    text = summary.comparison(df, figs, plots.get("n_sigma_agree", 3.0), plots.get("rel_tol_agree", 0.05), scenes=sc)
+    text = summary.comparison(df, figs, plots["n_sigma_agree"], plots["rel_tol_agree"], scenes=sc)
     write_text(text, md)
     log(f"summary: {len(df)} MD points -> {csv}, {md}")
 

@@ -389,6 +389,31 @@ def test_the_schema_injects_no_default_into_a_scene():
 
 
 @pytest.mark.unit
+def test_the_workflow_settings_take_their_defaults_from_the_schema():
+    """paths, plots, precision and stability.level have their defaults in the schema only: a config
+    without them gets them from validate(), the Snakefile and the rules read them from the config
+    (no second copy in code), and no scene gains a key."""
+    import copy
+    import snakemake.utils
+    cfg = load(ROOT / "tests" / "config_test.yaml")
+    for k in ("paths", "plots", "precision"):
+        cfg.pop(k, None)
+    cfg["stability"] = {"cases": ["tall_flight_static"]}
+    scenes = copy.deepcopy(cfg["scenes"])
+    snakemake.utils.validate(cfg, str(SCHEMA))
+    assert cfg["paths"] == {"results": "results", "figures": "paper_figures"}
+    assert cfg["plots"] == {"min_count_frac": 1e-3, "max_rel_err": 0.1, "n_sigma_agree": 3.0, "rel_tol_agree": 0.05}
+    assert cfg["precision"] == {"theory_accuracy_quick": False, "points_per_decade": 8}
+    assert cfg["stability"]["level"] == "full"
+    for name, sc in scenes.items():            # no parameter default lands in a scene
+        for block in ("physics", "control", "diagnostics"):
+            assert cfg["scenes"][name].get(block) == sc.get(block), (name, block)
+    code = "\n".join(p.read_text() for p in [ROOT / "Snakefile", *sorted((ROOT / "rules").glob("*.smk"))])
+    for literal in ('"paper_figures"', '"rel_tol_agree": 0.05', '"points_per_decade": 8', 'get("level", "full")'):
+        assert literal not in code, literal
+
+
+@pytest.mark.unit
 def test_outputs_get_the_umask_mode(tmp_path):
     """Atomic writes go through a private temporary file; the result must not stay 0600."""
     import os

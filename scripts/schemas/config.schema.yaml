@@ -12,9 +12,10 @@ properties:
   paths:
     type: object
     additionalProperties: false
+    default: {}
     properties:
-      results: {type: string, minLength: 1, description: "folder for generated data (runs, scenes, theory, logs)"}
-      figures: {type: string, minLength: 1, description: "folder for the figure PDFs/PNGs and COMPARISON.md"}
+      results: {type: string, minLength: 1, default: results, description: "folder for generated data (runs, scenes, theory, logs)"}
+      figures: {type: string, minLength: 1, default: paper_figures, description: "folder for the figure PDFs/PNGs and COMPARISON.md"}
   defaults:
     description: "values applied to every scene before the scene's own"
     type: object
@@ -27,23 +28,28 @@ properties:
     description: "settings of the plot and summary scripts"
     type: object
     additionalProperties: false
+    default: {}
     properties:
       min_count_frac:
         type: number
         exclusiveMinimum: 0
         maximum: 1
+        default: 1.0e-3
         description: "profiles: hide z bins whose density is below this fraction of the maximum"
       max_rel_err:
         type: number
         exclusiveMinimum: 0
+        default: 0.1
         description: "profiles: hide z bins whose T_z relative error exceeds this"
       n_sigma_agree:
         type: number
         exclusiveMinimum: 0
+        default: 3.0
         description: "COMPARISON.md: |MD - theory| below this many standard errors counts as agreement"
       rel_tol_agree:
         type: number
         exclusiveMinimum: 0
+        default: 0.05
         description: "COMPARISON.md: ... or below this relative deviation (model error, not noise)"
   scenes:
     type: object
@@ -63,9 +69,10 @@ properties:
     description: "work-precision figure and cost table (rules/precision.smk, granular.precision)"
     type: object
     additionalProperties: false
+    default: {}
     properties:
-      theory_accuracy_quick: {type: boolean, description: "theory_accuracy.py --quick (3 timing repeats instead of 7)"}
-      points_per_decade: {type: integer, minimum: 1, description: "error traces are thinned to this many points per decade of CPU time"}
+      theory_accuracy_quick: {type: boolean, default: false, description: "theory_accuracy.py --quick (3 timing repeats instead of 7)"}
+      points_per_decade: {type: integer, minimum: 1, default: 8, description: "error traces are thinned to this many points per decade of CPU time"}
   validation:
     description: >
       Engine validation against exact hard-sphere results (rules/validation.smk,
@@ -168,7 +175,7 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      level: {enum: [quick, full], description: "quick: seconds per case (tests); full: the scene (minutes)"}
+      level: {enum: [quick, full], default: full, description: "quick: seconds per case (tests); full: the scene (minutes)"}
       cases:
         type: array
         minItems: 1

@@ -16,7 +16,7 @@ def valid_bins(run, min_count_frac, max_rel_err):
     return ok & (rel <= max_rel_err) & np.isfinite(run["T_z"])
 
 
-def fig1_data(scenes, theories, min_count_frac=1e-3, max_rel_err=0.1):
+def fig1_data(scenes, theories, min_count_frac, max_rel_err):
     """T_i(z) and T_i_down(z) of fig1a and fig1b, masked to meaningful bins, + theory levels."""
     import xarray as xr
 

@@ -1,12 +1,10 @@
 """COMPARISON.md verdicts (granular.summary) on constructed inputs that must give each level."""
-import math
 
 import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
 
-from granular import checks
 from granular import summary
 
 pytestmark = pytest.mark.unit

@@ -1,6 +1,5 @@
 """The Snakemake workflow: planning logic (fast unit tests), config validation, dry runs, one real
 end-to-end run of tests/config_test.yaml in a temporary copy, and what reruns after an edit."""
-import copy
 import dataclasses
 import json
 import math

@@ -46,11 +46,16 @@ def check_corrections(corrections):
     return tuple(c for c in CORRECTIONS if c in names)
 
 
+def ablation_names(corrections):
+    """The ablation steps 'paper+c1', 'paper+c1+c2', ...: the printed model with the corrections
+    added in turn (in the given order)."""
+    cs = list(corrections)
+    return ["paper+" + "+".join(cs[:k + 1]) for k in range(len(cs))]
+
+
 def variant_names(corrections=None):
-    """'paper', 'kinetic', 'corrected' and the ablation steps 'paper+c1', 'paper+c1+c2', ..."""
-    cs = check_corrections(corrections)
-    steps = ["paper+" + "+".join(cs[:k + 1]) for k in range(len(cs))]
-    return ["paper", "kinetic", "corrected"] + steps
+    """'paper', 'kinetic', 'corrected' and the ablation steps (:func:`ablation_names`)."""
+    return ["paper", "kinetic", "corrected"] + ablation_names(check_corrections(corrections))
 
 
 def parse_variant(name, corrections=None):

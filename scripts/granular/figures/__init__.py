@@ -16,6 +16,6 @@ from .fig3 import fig3_data, plot_fig3  # noqa: F401
 from .fig4 import fig4_data, fig4_limits, plot_fig4  # noqa: F401
 from .fig5 import FIG5_MAX_ERR, FLUXES, fig5_data, flux_ratios, plot_fig5  # noqa: F401
 from .fig6 import (FIG6_DEV_CAP, ablation_steps, fig6_data, plot_fig6, temperature_deviations,  # noqa: F401
-                   _at_N, _step_label)
+                   _step_label)
 from .validity import (KNUDSEN_PP_PER_PLATE, VALIDITY_DIMS, VALIDITY_MODELS, plot_validity,  # noqa: F401
                        validity_data)

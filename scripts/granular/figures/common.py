@@ -97,6 +97,11 @@ def mark_off_scale(ax, x, y, lo, hi, color=None, ms=8):
     return n
 
 
+def at_N(th_N, values, N):
+    """Theory values on its N grid, interpolated in log N to the MD's N."""
+    return np.interp(np.log(np.asarray(N, dtype=float)), np.log(np.asarray(th_N, dtype=float)), values)
+
+
 def variant_series(th, variant):
     """{T_xy, T_z: values} of one theory variant (dim ``variant``), or None if the file has none."""
     if "T_xy_variant" not in th or "variant" not in th["T_xy_variant"].dims:

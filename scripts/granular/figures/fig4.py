@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import T_UNITS, axis_limits, finish, squeeze_theory, variant_series
+from .common import T_UNITS, at_N, axis_limits, finish, squeeze_theory, variant_series
 
 
 def fig4_data(scene, theory):
@@ -24,22 +24,20 @@ def fig4_data(scene, theory):
     out["T_xy_peak_theory"] = float(th["T_xy"].values[i])
     j = int(np.nanargmax(sc["T_xy_mean"].values))
     out["N_peak_md"] = float(sc["N"].values[j])
-    logN = np.log(Nt.astype(float))
     for v in ("T_xy", "T_z"):
-        out[f"{v}_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN, th[v].values))
+        out[f"{v}_theory_at_md"] = ("N", at_N(Nt, th[v].values, sc["N"].values))
     names = ["T_xy_md", "T_xy_md_err", "T_z_md", "T_z_md_err", "T_xy_theory", "T_z_theory",
              "T_xy_peak_theory", "T_xy_theory_at_md", "T_z_theory_at_md"]
     if "T_z_kinetic" in th:      # the same model with eq. (13) times sqrt(2) (granular.theory)
         for v in ("T_xy", "T_z"):
             out[f"{v}_kinetic_theory"] = ("N_theory", th[f"{v}_kinetic"].values)
-            out[f"{v}_kinetic_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN,
-                                                               th[f"{v}_kinetic"].values))
+            out[f"{v}_kinetic_theory_at_md"] = ("N", at_N(Nt, th[f"{v}_kinetic"].values, sc["N"].values))
             names += [f"{v}_kinetic_theory", f"{v}_kinetic_theory_at_md"]
     corr = variant_series(th, "corrected")
     if corr is not None:         # the corrected model (theory variants, granular.theory.CORRECTIONS)
         for v in ("T_xy", "T_z"):
             out[f"{v}_corrected_theory"] = ("N_theory", corr[v])
-            out[f"{v}_corrected_theory_at_md"] = ("N", np.interp(np.log(sc["N"].values.astype(float)), logN, corr[v]))
+            out[f"{v}_corrected_theory_at_md"] = ("N", at_N(Nt, corr[v], sc["N"].values))
             names += [f"{v}_corrected_theory", f"{v}_corrected_theory_at_md"]
     units = {k: T_UNITS for k in names}
     return finish(out, "fig4", units)

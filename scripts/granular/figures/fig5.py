@@ -19,7 +19,6 @@ def flux_ratios(scene, fluxes_fn, dim):
     The error combines the measured flux's error with the theory's sensitivity to the measured
     temperatures' errors (finite differences), in quadrature.
     """
-    import xarray as xr
     st = scene.stack(point=list(scene["theta"].dims))
     rows = []
     for k in range(st.sizes["point"]):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import axis_limits, finish, mark_off_scale, squeeze_theory, variant_series
+from ..corrections import ablation_names
+from .common import at_N, axis_limits, finish, mark_off_scale, squeeze_theory, variant_series
 from .fig5 import FIG5_MAX_ERR, FLUXES, flux_ratios
 
 
@@ -12,15 +13,8 @@ def ablation_steps(corrections):
     """[(step name, fluxes kwargs)]: the printed model, then each correction added in turn
     (``corrections`` in ablation order, e.g. granular.theory.CORRECTIONS)."""
     names = list(corrections)
-    steps = [("paper", {"model": "paper"})]
-    for k in range(1, len(names) + 1):
-        steps.append(("paper+" + "+".join(names[:k]), {"model": "corrected", "corrections": names[:k]}))
-    return steps
-
-
-def _at_N(th_N, values, N):
-    """Theory values on its N grid, log-interpolated to the MD N (as fig4's ``_at_md``)."""
-    return np.interp(np.log(np.asarray(N, dtype=float)), np.log(np.asarray(th_N, dtype=float)), values)
+    return [("paper", {"model": "paper"})] + [(step, {"model": "corrected", "corrections": names[:k + 1]})
+                                              for k, step in enumerate(ablation_names(names))]
 
 
 def temperature_deviations(scene, theory, models=("paper", "kinetic", "corrected")):
@@ -41,7 +35,7 @@ def temperature_deviations(scene, theory, models=("paper", "kinetic", "corrected
         out[m] = {}
         for v in ("T_xy", "T_z"):
             md, err = scene[f"{v}_mean"].values, scene[f"{v}_mean_err"].values
-            model = _at_N(th["N"].values, series[v], N)
+            model = at_N(th["N"].values, series[v], N)
             out[m][v] = (model / md - 1.0, model / md * err / md)
     return out
 

@@ -155,7 +155,7 @@ def case_collapse_hcs(level, e_p):
                     "book": nan_max(*[x["book_rel"] for x in runs]), "mom": nan_max(*[x["momentum_rel"] for x in runs]),
                     "ok": all(x["worst"].ok() for x in runs), "cpu": sum(x["cpu_s"] for x in runs),
                     "events": sum(x["counts"]["n_events"] for x in runs), "n_pp": sum(x["n_pp_phase2"] for x in runs)}
-    a, b = res[T_C_DEFAULT], res[T_C_DEFAULT / 10]
+    a = res[T_C_DEFAULT]
     A, B, Z = reps[T_C_DEFAULT], reps[T_C_DEFAULT / 10], reps[0.0]
     dl = (B["loss"] - A["loss"]) / math.hypot(A["loss_err"], B["loss_err"])
     dz = (Z["loss"] - A["loss"]) / math.hypot(A["loss_err"], Z["loss_err"])

@@ -169,7 +169,6 @@ def case_grazing_hf(level):
     wc = Worst()
     cpu = 0.0
     block = 200
-    ke_in = 0.0
     for k in range(n_samples // block):
         S, _, _, c = R.advance_samples(st, block)
         cpu += c

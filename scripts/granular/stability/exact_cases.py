@@ -279,7 +279,6 @@ def energy_drift_checks(n_events, dev, dev_max):
         drift, drift_err = float(x[-1] - x[0]) / n_tot, sig / math.sqrt(n_tot)
     else:
         sig, drift, drift_err = math.nan, math.nan, math.nan
-    tol = ENVELOPE_ULPS * eps * math.sqrt(max(n_tot, 1.0))
     return [checking.check("energy drift per event / eps", drift / eps, DRIFT_ULPS, err=drift_err / eps),
             checking.check("max |E/E0 - 1| / (eps sqrt(n_events))", dev_max / (eps * math.sqrt(max(n_tot, 1.0))),
                            ENVELOPE_ULPS, op="<="),

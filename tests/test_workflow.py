@@ -404,9 +404,7 @@ def test_the_workflow_settings_take_their_defaults_from_the_schema():
     assert cfg["plots"] == {"min_count_frac": 1e-3, "max_rel_err": 0.1, "n_sigma_agree": 3.0, "rel_tol_agree": 0.05}
     assert cfg["precision"] == {"theory_accuracy_quick": False, "points_per_decade": 8}
     assert cfg["stability"]["level"] == "full"
-    for name, sc in scenes.items():            # no parameter default lands in a scene
-        for block in ("physics", "control", "diagnostics"):
-            assert cfg["scenes"][name].get(block) == sc.get(block), (name, block)
+    assert cfg["scenes"] == scenes             # no default lands in a scene (Scene holds theory_models')
     code = "\n".join(p.read_text() for p in [ROOT / "Snakefile", *sorted((ROOT / "rules").glob("*.smk"))])
     for literal in ('"paper_figures"', '"rel_tol_agree": 0.05', '"points_per_decade": 8', 'get("level", "full")'):
         assert literal not in code, literal

@@ -334,9 +334,9 @@ def plan(config: dict, match_frequency=None) -> Plan:
         scenes[name] = Scene(name=name, dims=dims, points=points, base=plain(base),
                              theory_grid=_theory_grid(base, grid, sc.get("theory")),
                              description=sc.get("description", ""),
-                             theory_models=list(sc.get("theory_models") or ["paper"]),
                              theory_corrections=list(sc["theory_corrections"]) if sc.get("theory_corrections") else None,
-                             held_out=name in held_out)
+                             held_out=name in held_out,
+                             **({"theory_models": list(sc["theory_models"])} if sc.get("theory_models") else {}))
     runs = {}
     for key, reqs in requests.items():
         phys = reqs[0][1]

@@ -299,14 +299,14 @@ $defs:
         $ref: "#/$defs/axes"
       theory_models:
         description: >
-          models the theory rule solves on the scene's grid (granular.theory.theory_grid models=):
+          models the theory rule solves on the scene's grid (granular.theory.theory_grid models=;
+          default: [paper], granular.workflow.Scene):
           paper (eqs. as printed), kinetic (eq. 13 times sqrt 2), corrected (granular.theory.CORRECTIONS;
           with it the file also holds the ablation steps paper+c1, paper+c1+c2, ...)
         type: array
         minItems: 1
         uniqueItems: true
         items: {enum: [paper, kinetic, corrected]}
-        default: [paper]
       theory_corrections:
         description: >
           the corrections of the corrected model, in order (a subset of granular.theory.CORRECTIONS;

@@ -33,3 +33,36 @@ def test_mock_snakemake_is_the_planned_job(rule, wildcards):
     assert plan.get("input", "").split(", ") == list(m.input) or (not m.input and "input" not in plan)
     assert plan["log"] == m.log[0] and plan["wildcards"] == ", ".join(f"{k}={v}" for k, v in wildcards.items())
     assert m.rule == rule and m.params.scene == "fig4" and m.params.code_version
+
+
+@pytest.mark.unit
+def test_compare_results_finds_every_kind_of_difference(tmp_path):
+    """scripts/compare_results.py: equal trees pass; a changed value, a changed PNG byte, a file or
+    variable on one side fail; clocks do not count; --ignore-new lets the second tree add things."""
+    import numpy as np
+    import xarray as xr
+    import compare_results as cr
+
+    def tree(name, theta=0.8, cpu=1.0, png=b"\x89PNG-a", extra=False):
+        d = tmp_path / name
+        (d / "runs").mkdir(parents=True)
+        ds = xr.Dataset({"theta": ("i", np.array([theta, np.nan])), "trace_cpu_time": ("i", [cpu, cpu])},
+                        attrs={"git_commit": name})
+        if extra:
+            ds["merit"] = ("i", [1.0, 2.0])
+        ds.to_netcdf(d / "runs" / "a.nc")
+        (d / "fig.png").write_bytes(png)
+        return d
+    a = tree("a")
+    assert cr.compare_trees(a, tree("b", cpu=9.0)) == ([], 2)              # clocks and attributes aside
+    assert cr.main([str(a), str(tree("c", theta=0.81))]) == 1
+    assert cr.compare_trees(a, tree("d", theta=0.81))[0] == ["runs/a.nc: theta differs in 1 of 2 values"]
+    assert cr.compare_trees(a, tree("e", png=b"\x89PNG-b"))[0] == ["fig.png: the PNGs differ"]
+    new = tree("f", extra=True)
+    assert cr.compare_trees(a, new)[0] == ["runs/a.nc: variable merit only in the second tree"]
+    assert cr.compare_trees(a, new, ignore_new=True)[0] == []
+    assert cr.compare_trees(new, a, ignore_new=True)[0] == ["runs/a.nc: variable merit only in the first tree"]
+    (tmp_path / "g").mkdir()
+    assert cr.compare_trees(a, tmp_path / "g", ignore_new=True)[0] == ["fig.png: only in the first tree",
+                                                                      "runs/a.nc: only in the first tree"]
+    assert cr.main([str(a), str(tmp_path / "nope")]) == 2

@@ -574,3 +574,28 @@ def test_dissipative_steady_state_is_not_flagged_as_runaway():
     ds = run.simulate(ph, RunControl(t_warmup=10.0, t_sample=100.0, dt_sample=2e-3, seed=2),
                       Diagnostics(profiles=False))
     assert ds.attrs["stop_reason"] == "t_sample" and ds.attrs["steady_state"]
+
+
+@pytest.mark.unit
+def test_bench_comparison_workloads_and_table():
+    """bench_engine --against: the Fig. 4 workload is config.yaml's fig4 physics at N = 200, and the
+    table has a row per workload with both rates, the ratio and whether the counts matched."""
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / "scripts"))
+    import yaml
+
+    import bench_engine
+    w = bench_engine.compare_workloads(False, root / "config.yaml")
+    fig4 = yaml.safe_load(open(root / "config.yaml"))["scenes"]["fig4"]["physics"]
+    assert w["fig4 N=200"]["physics"] == {**fig4, "N": 200}
+    Physics(**w["fig4 N=200"]["physics"])                     # a valid scene
+    assert {x["N"] for x in w.values() if x["kind"] == "periodic"} == {32000}
+    side = {"collisions_per_s": 2.0e5, "events_per_collision": 4.0}
+    res = {"old": "a" * 40, "new": "b" * 40, "date": "today", "machine": "m", "repeats": 3,
+           "workloads": {k: {"old": side, "new": {**side, "collisions_per_s": 3.0e5}, "ratio_new_old": 1.5,
+                             "ratios": [1.4, 1.5, 1.6], "same_counts": True} for k in w}}
+    md = bench_engine.markdown(res, "cmd")
+    rows = [l for l in md.splitlines() if l.startswith("| ") and "workload" not in l]
+    assert len(rows) == len(w) and all("| 1.500 |" in r and "| yes |" in r for r in rows)

@@ -251,7 +251,7 @@ def compare(repo, old_rev, new_rev, repeats, quick, log=print):
     return out
 
 
-def markdown(res, command):
+def markdown(res, command, note=""):
     rows = ["| workload | old coll/s | new coll/s | new/old (median of repeats) | range of ratios "
             "| events/coll old | events/coll new | same counts |", "|---|---|---|---|---|---|---|---|"]
     for name, r in res["workloads"].items():
@@ -263,7 +263,7 @@ def markdown(res, command):
         "# Engine benchmark: old vs new", "",
         f"- old: `{res['old']}`", f"- new: `{res['new']}`",
         f"- date: {res['date']}", f"- machine: {res['machine']}", f"- repeats: {res['repeats']} per version",
-        "", *rows, "",
+        "", *rows, "", *([note, ""] if note else []),
         "Measured by scripts/bench_engine.py: one worker process per version (its own scripts/ on "
         "PYTHONPATH, its own numba cache, both pinned to the same CPU) keeps its states running and the two take turns stretch by "
         "stretch (old, new, new, old, ...), so both see the same load on a shared machine. A rate is "
@@ -288,6 +288,7 @@ def main(argv=None):
                                                "(default 7, --quick 2)")
     p.add_argument("--md", help="with --against: Markdown table (default paper_figures/ENGINE_BENCH.md; "
                                 "'-' for none)")
+    p.add_argument("--note", default="", help="with --against: a paragraph for the Markdown, under the table")
     a = p.parse_args(argv)
     if a.against:
         repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -297,9 +298,10 @@ def main(argv=None):
             json.dump(res, fh, indent=2)
         md = a.md or os.path.join(repo, "paper_figures", "ENGINE_BENCH.md")
         if md != "-":
-            cmd = "python3 scripts/bench_engine.py " + " ".join(argv if argv is not None else sys.argv[1:])
+            import shlex
+            cmd = "python3 scripts/bench_engine.py " + shlex.join(argv if argv is not None else sys.argv[1:])
             with open(md, "w") as fh:
-                fh.write(markdown(res, cmd))
+                fh.write(markdown(res, cmd, a.note))
         return
     run.warm_jit()
     reps = 2 if a.quick else 5

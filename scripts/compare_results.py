@@ -3,10 +3,12 @@
     python scripts/compare_results.py results_a results_b [--ignore-new]
 
 Every netCDF file present in both trees must have the same data variables, equal value for value
-(NaN equals NaN); variables that hold clocks (a name with "cpu" or "wall") and all attributes
-(provenance, timings) are left out. Every PNG must be byte-identical. Files or variables found on
-one side only are listed; with --ignore-new, variables and files only in the second tree (what a
-newer version adds) do not count as differences. Exit code 0: the same; 1: differences (listed).
+(NaN equals NaN), every PNG must be byte-identical and every CSV row equal (# comments aside). Left out, because they measure the machine and not the physics: variables that hold clocks
+or speeds (names with cpu, wall, per_s, us_per, time_per), provenance variables (code_version,
+git_commit), all attributes, and the work-precision figure (error_vs_runtime.*: CPU time is its
+axis and picks its representative runs). Files or variables found on one side only are listed;
+with --ignore-new, those only in the second tree (what a newer version adds) are not differences.
+Exit code 0: the same; 1: differences (listed); 2: bad arguments.
 """
 from __future__ import annotations
 
@@ -15,8 +17,21 @@ import sys
 from pathlib import Path
 
 
+CLOCKS = ("cpu", "wall", "per_s", "us_per", "time_per")
+PROVENANCE = ("code_version", "git_commit")
+TIMED_FILES = ("error_vs_runtime",)
+
+
 def _clock(name: str) -> bool:
-    return "cpu" in name or "wall" in name
+    return any(c in name for c in CLOCKS) or name in PROVENANCE
+
+
+def _csv_rows(path: Path) -> list:
+    """A CSV's rows without # comments and without clock or provenance columns."""
+    import csv
+    rows = list(csv.reader(x for x in path.read_text().splitlines() if not x.startswith("#")))
+    keep = [i for i, h in enumerate(rows[0] if rows else []) if not _clock(h)]
+    return [[r[i] for i in keep if i < len(r)] for r in rows]
 
 
 def compare_netcdf(a: Path, b: Path, ignore_new=False) -> list[str]:
@@ -47,8 +62,10 @@ def compare_trees(a, b, ignore_new=False) -> tuple[list[str], int]:
     """(differences, number of files compared) between results trees ``a`` and ``b``."""
     a, b = Path(a), Path(b)
     diffs, n = [], 0
-    files_a = {p.relative_to(a) for p in a.rglob("*") if p.suffix in (".nc", ".png") and "numba_cache" not in p.parts}
-    files_b = {p.relative_to(b) for p in b.rglob("*") if p.suffix in (".nc", ".png") and "numba_cache" not in p.parts}
+    def files(root):
+        return {p.relative_to(root) for p in root.rglob("*") if p.suffix in (".nc", ".png", ".csv")
+                and "numba_cache" not in p.parts and "benchmarks" not in p.parts and p.stem not in TIMED_FILES}
+    files_a, files_b = files(a), files(b)
     diffs += [f"{rel}: only in the first tree" for rel in sorted(files_a - files_b)]
     if not ignore_new:
         diffs += [f"{rel}: only in the second tree" for rel in sorted(files_b - files_a)]
@@ -57,6 +74,9 @@ def compare_trees(a, b, ignore_new=False) -> tuple[list[str], int]:
         if rel.suffix == ".png":
             if (a / rel).read_bytes() != (b / rel).read_bytes():
                 diffs.append(f"{rel}: the PNGs differ")
+        elif rel.suffix == ".csv":
+            if _csv_rows(a / rel) != _csv_rows(b / rel):
+                diffs.append(f"{rel}: the CSV rows differ")
         else:
             diffs += [f"{rel.parent}/{d}" for d in compare_netcdf(a / rel, b / rel, ignore_new)]
     return diffs, n

@@ -46,17 +46,21 @@ def test_compare_results_finds_every_kind_of_difference(tmp_path):
     def tree(name, theta=0.8, cpu=1.0, png=b"\x89PNG-a", extra=False):
         d = tmp_path / name
         (d / "runs").mkdir(parents=True)
-        ds = xr.Dataset({"theta": ("i", np.array([theta, np.nan])), "trace_cpu_time": ("i", [cpu, cpu])},
+        ds = xr.Dataset({"theta": ("i", np.array([theta, np.nan])), "trace_cpu_time": ("i", [cpu, cpu]),
+                         "collisions_per_s": ("i", [cpu, cpu]), "git_commit": ("i", [name, name])},
                         attrs={"git_commit": name})
         if extra:
             ds["merit"] = ("i", [1.0, 2.0])
         ds.to_netcdf(d / "runs" / "a.nc")
         (d / "fig.png").write_bytes(png)
+        (d / "error_vs_runtime.png").write_bytes(png + name.encode())          # timed: not compared
+        (d / "s.csv").write_text(f"# {name}\nN,theta,cpu_time_s\n50,{theta},{cpu}\n")
         return d
     a = tree("a")
-    assert cr.compare_trees(a, tree("b", cpu=9.0)) == ([], 2)              # clocks and attributes aside
+    assert cr.compare_trees(a, tree("b", cpu=9.0)) == ([], 3)              # clocks and provenance aside
     assert cr.main([str(a), str(tree("c", theta=0.81))]) == 1
-    assert cr.compare_trees(a, tree("d", theta=0.81))[0] == ["runs/a.nc: theta differs in 1 of 2 values"]
+    assert cr.compare_trees(a, tree("d", theta=0.81))[0] == ["runs/a.nc: theta differs in 1 of 2 values",
+                                                             "s.csv: the CSV rows differ"]
     assert cr.compare_trees(a, tree("e", png=b"\x89PNG-b"))[0] == ["fig.png: the PNGs differ"]
     new = tree("f", extra=True)
     assert cr.compare_trees(a, new)[0] == ["runs/a.nc: variable merit only in the second tree"]
@@ -64,5 +68,6 @@ def test_compare_results_finds_every_kind_of_difference(tmp_path):
     assert cr.compare_trees(new, a, ignore_new=True)[0] == ["runs/a.nc: variable merit only in the first tree"]
     (tmp_path / "g").mkdir()
     assert cr.compare_trees(a, tmp_path / "g", ignore_new=True)[0] == ["fig.png: only in the first tree",
-                                                                      "runs/a.nc: only in the first tree"]
+                                                                      "runs/a.nc: only in the first tree",
+                                                                      "s.csv: only in the first tree"]
     assert cr.main([str(a), str(tmp_path / "nope")]) == 2

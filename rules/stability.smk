@@ -18,13 +18,8 @@ try:
     STAB_CASE_LEVEL = _stab.case_levels(STAB_CASES, STAB_LEVEL, STAB_LONG)
 except ValueError as e:
     raise WorkflowError(f"Invalid config: {e}")
-
-
-def _stab_wall(case, level):
-    return float(STAB.get("wall_s") or _stab.CASES[case]["wall"][level])
-
-
-STAB_WALL = {c: _stab_wall(c, STAB_CASE_LEVEL[c]) for c in STAB_CASES}
+STAB_WALL = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_CASE_LEVEL[c]]) for c in STAB_CASES}
+STAB_WALL_LONG = {c: float(STAB.get("wall_s") or _stab.CASES[c]["wall"][STAB_LEVEL]) for c in STAB_LONG}
 STABILITY_VERSION = fingerprint(Path(workflow.basedir) / "scripts/stability.py")  # summary, report
 
 
@@ -133,7 +128,7 @@ use rule stability_case as stability_long_case with:
     params:
         case=lambda w: w.stab_long,
         level=STAB_LEVEL,
-        wall_s=lambda w: _stab_wall(w.stab_long, STAB_LEVEL),
+        wall_s=lambda w: STAB_WALL_LONG[w.stab_long],
         code_version=lambda w: stability_case_version(w.stab_long),
     log:
         logs(f"stability/long/{{stab_long}}"),
@@ -141,7 +136,7 @@ use rule stability_case as stability_long_case with:
         benchmarks(f"stability/long/{{stab_long}}")
     resources:
         mem_mb=1000,
-        runtime=lambda w: int(_stab_wall(w.stab_long, STAB_LEVEL) // 60) + 5,
+        runtime=lambda w: int(STAB_WALL_LONG[w.stab_long] // 60) + 5,
 
 
 use rule stability_summary as stability_long_summary with:

@@ -855,3 +855,11 @@ def test_e2e_recovery_after_sigkill(e2e, tmp_path):
         assert a.keys() == b.keys(), rel
         for k in a:
             np.testing.assert_array_equal(a[k], b[k], err_msg=f"{rel}: {k}")
+
+
+@pytest.mark.slow
+def test_snakemake_lint_is_clean():
+    """.ci/run fails on any lint (e.g. a function among the rules); say so in the test suite too."""
+    r = subprocess.run([sys.executable, "-m", "snakemake", "--lint"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr

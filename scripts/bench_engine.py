@@ -276,12 +276,14 @@ def markdown(res, command, note=""):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                epilog=__doc__[__doc__.index("Comparison with"):],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", required=True)
     p.add_argument("--quick", action="store_true", help="small sizes and few repeats (CI smoke run)")
     p.add_argument("--against", nargs="?", const="HEAD", metavar="REV",
                    help="compare with git revision REV (bare --against: HEAD, i.e. the uncommitted "
-                        "changes) instead of the standalone benchmark; see the module docstring")
+                        "changes) instead of the standalone benchmark; see below")
     p.add_argument("--new", metavar="REV", help="with --against: the new side is REV's scripts/ instead "
                                                 "of this working tree's")
     p.add_argument("--repeats", type=int, help="with --against: stretches per version and workload "

@@ -19,6 +19,8 @@ The workers take turns stretch by stretch (old, new, new, old, ...) on states th
 running, so both see the same machine load; each reports collisions per CPU second of its
 event loop and events per collision. The result is the median of the per-repeat new/old
 ratios, written to --out (JSON) and --md (Markdown, default paper_figures/ENGINE_BENCH.md).
+Both workers are pinned to one CPU; exports and their numba caches stay in results/.bench_engine/.
+With --quick: N = 4000 and short stretches (a smoke run, not a measurement).
 """
 from __future__ import annotations
 

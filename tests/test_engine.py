@@ -393,6 +393,22 @@ def test_determinism_same_seed_same_output():
 
 
 @pytest.mark.unit
+def test_automatic_cells_one_column_small_box_about_occupancy_per_column_large_box():
+    import math
+    def columns(**kw):
+        ph = Physics(**kw)
+        st = run.make_state(ph, RunControl(dt_sample=1e-3, seed=1), Diagnostics(profiles=False))
+        return int(st.I[engine.I_NCX])
+    big = dict(drive="triangle", f=30.0, L=4.8e-2, e_p=0.95, e_w=0.95)
+    assert columns(N=50) == columns(N=100, **big) == 1
+    for N in (140, 200, 500):
+        assert columns(N=N, **big) == round(math.sqrt(N / run.COLUMN_OCCUPANCY)), N
+    assert columns(N=5000, **big) == 20                  # never below one diameter (L / 2 r_p = 20.3)
+    assert columns(N=1000, r_p=0.5, L=20.5, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0,
+                   boundary="periodic") == 20             # periodic: one diameter
+
+
+@pytest.mark.unit
 def test_cell_layout_does_not_change_trajectories():
     """Cells are bookkeeping only: over a short time, trajectories agree to round-off."""
     ph = Physics(N=80, e_p=0.9)

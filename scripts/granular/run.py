@@ -89,14 +89,24 @@ def default_T0(ph: Physics) -> float:
     return 0.5 * vmax ** 2
 
 
+COLUMN_OCCUPANCY = 2.5   # particles per cell column of a large box (see cell_width)
+
+
 def cell_width(ph: Physics, ctrl: RunControl) -> float:
-    """Cell width: ``ctrl.cell_width`` if set, else one column over the whole bottom for a small
-    box (N <= 100: crossings would cost more than the pair checks they save; measured with
-    scripts/bench_engine.py), else one diameter. The physics does not depend on it."""
+    """Cell width: ``ctrl.cell_width`` if set, else for a box one column over the whole bottom up
+    to N = 100 (crossings would cost more than the pair checks they save), and beyond about
+    COLUMN_OCCUPANCY particles per column (the gas lies on the plate: one-diameter cells make most
+    events crossings, 13 per collision at N = 140 in the Fig. 4 box; measured in that box at
+    N = 140-1000, interleaved: 1.08-1.6 times the one-diameter cells' collisions/s at N <= 300,
+    the same within noise at N >= 500); periodic: one diameter (at least 2 r_p is enforced).
+    The physics does not depend on it."""
     if ctrl.cell_width > 0:
         return ctrl.cell_width
     if ph.boundary == "box" and ph.N <= 100:
         return ph.L
+    if ph.boundary == "box":
+        columns = max(1, round(math.sqrt(ph.N / COLUMN_OCCUPANCY)))
+        return ph.L / (columns + 0.5)           # make_state rounds L / width down to `columns`
     return 2.0 * ph.r_p
 
 

@@ -94,8 +94,8 @@ include: "rules/simulate.smk"  # numba_cache, simulate
 include: "rules/scenes.smk"  # aggregate, theory
 include: "rules/figures.smk"  # fig1 .. fig6, validity (not in all), summary
 include: "rules/validation.smk"  # the engine against exact results
-include: "rules/precision.smk"  # error against run time, cost table
 include: "rules/stability.smk"  # stiff and extreme cases
+include: "rules/precision.smk"  # error against run time, cost table (of all the above)
 
 
 rule all:

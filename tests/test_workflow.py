@@ -701,6 +701,9 @@ def test_e2e_error_vs_runtime_and_cost_table(e2e):
     for fig in ("fig1", "fig2", "fig3", "fig4", "fig5", "error_vs_runtime", "summary", "all"):
         assert cost["per_figure"][fig]["cpu_time_s"] > 0, fig
     assert cost["per_rule"]["simulate"]["jobs"] == len(plan.runs)
+    cfg = load(d / "tests/config_test.yaml")                                   # every rule file's jobs count
+    assert cost["per_rule"]["stability"]["jobs"] == len(cfg["stability"]["cases"]) + 2   # + summary, render
+    assert cost["per_rule"]["validation"]["jobs"] >= 2 and cost["per_rule"]["numba_cache"]["jobs"] == 1
     sim = sum(v["cpu_time"] for k, v in cost["jobs"].items() if k.startswith("simulate/"))
     assert cost["per_rule"]["simulate"]["cpu_time_s"] == pytest.approx(sim)
     longest = max(v["s"] for k, v in cost["jobs"].items() if k.startswith("simulate/"))

@@ -107,6 +107,9 @@ scenes:
     grid:
       N: [5, 10, 20, 35, 50, 70, 100, 140, 200]
     diagnostics: {budget: true, profiles: true}   # n(z): the Enskog contact values of the corrected model
+    # N <= 70 never reach the target: 3600 s keeps their theta errors at or below the release's
+    # (6c63be2, 3000 s: N = 50 came out 3.99e-3 against 3.75e-3 with the coarser sampling)
+    control: {t_sample: 3600.0}
     theory:
       N: {logspace: [2, 400, 80]}
 

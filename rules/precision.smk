@@ -68,6 +68,7 @@ rule cost_table:
         figures=expand(f"{FIGURES}/{{fig}}.pdf", fig=FIGS + ["error_vs_runtime"]),
         summary=f"{RESULTS}/summary.csv",
         other=VALIDATION_OUTPUTS + STABILITY_OUTPUTS,  # in the cone of `all`, so in the table
+        numba_cache=rules.numba_cache.output[0],  # no job depends on it (rules/simulate.smk)
         runs=sorted({f"{RESULTS}/runs/{k}.nc" for s in SCENES for k in PLAN.scene_runs(s)}),  # cost breakdown
     output:
         md=report(f"{FIGURES}/COST.md", caption="../scripts/report/cost.rst", category="Cost"),

@@ -381,9 +381,9 @@ def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
     lines = [f"# {title}", "",
              "From Snakemake's benchmark files (`results/benchmarks/**.tsv`, one per job): `cpu_time` "
              "(user + system CPU seconds of the job's processes), `s` (wall seconds), `max_rss` (peak "
-             "resident memory, MB). Per figure: summed over the jobs of its dependency cone (the shared "
-             "numba_cache job and shared runs count in every figure that needs them, so the figure rows "
-             "do not add up to the total). Per rule, the longest job and the peak RSS are what the rules' "
+             "resident memory, MB). Per figure: summed over the jobs of its dependency cone, as Snakemake "
+             "recorded each job's inputs (shared runs count in every figure that needs them, so the figure "
+             "rows do not add up to the total; numba_cache, on which no job depends, counts in `all` only). Per rule, the longest job and the peak RSS are what the rules' "
              "`resources` (mem_mb, runtime) are set from (the same numbers: COST.json).", "",
              f"**Total: {tot['measured']} of {tot['jobs']} jobs measured, CPU time {_fmt_s(tot['cpu_time_s'])} s "
              f"({tot['cpu_time_s'] / 3600:.2f} h), wall time summed over jobs {_fmt_s(tot['wall_time_s'])} s, "

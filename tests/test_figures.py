@@ -200,6 +200,8 @@ def _fig6():
 
 
 def test_fig6_ablation_steps_and_ratios():
+    from granular.corrections import CORRECTIONS, ablation_names
+    assert [s for s, _ in figures.ablation_steps(CORRECTIONS)][1:] == ablation_names(CORRECTIONS)   # the same names
     d, calls = _fig6()
     assert list(d["step"].values) == ["paper", "paper+plate_flux", "paper+plate_flux+wall_area"]
     assert list(d["N"].values) == [20.0, 50.0, 100.0]          # the point without a run is left out

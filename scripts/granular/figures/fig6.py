@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..corrections import ablation_names
 from .common import at_N, axis_limits, finish, mark_off_scale, squeeze_theory, variant_series
 from .fig5 import FIG5_MAX_ERR, FLUXES, flux_ratios
 
@@ -12,9 +11,12 @@ from .fig5 import FIG5_MAX_ERR, FLUXES, flux_ratios
 def ablation_steps(corrections):
     """[(step name, fluxes kwargs)]: the printed model, then each correction added in turn
     (``corrections`` in ablation order, e.g. granular.theory.CORRECTIONS)."""
+    # the names follow corrections.ablation_names, not imported: that would make every figure
+    # rule's fingerprint depend on the theory (tests/test_fingerprint.py)
     names = list(corrections)
-    return [("paper", {"model": "paper"})] + [(step, {"model": "corrected", "corrections": names[:k + 1]})
-                                              for k, step in enumerate(ablation_names(names))]
+    return [("paper", {"model": "paper"})] + [("paper+" + "+".join(names[:k + 1]),
+                                               {"model": "corrected", "corrections": names[:k + 1]})
+                                              for k in range(len(names))]
 
 
 def temperature_deviations(scene, theory, models=("paper", "kinetic", "corrected")):

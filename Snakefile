@@ -43,7 +43,7 @@ except WorkflowError:  # one line naming the key, instead of Snakemake's dump of
 # physics, control and diagnostics defaults live in granular.params (the schema describes them)
 RESULTS = config["paths"]["results"]
 FIGURES = config["paths"]["figures"]
-PLOTS = config["plots"]
+PLOTS = dict(sorted(config["plots"].items()))  # params compare as text: not in the config file's order
 
 # One Numba cache for all jobs (inherited by every job's process); the numba_cache rule fills it
 # once, before any simulation, and the engine holds a file lock while compiling.

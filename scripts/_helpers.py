@@ -105,4 +105,7 @@ def run(main, rule: str, cli=None, **wildcards):
         wildcards.update(a.split("=", 1) for a in sys.argv[1:])
         smk = mock_snakemake(wildcards.pop("rule", rule), **wildcards)
     with log_to(smk.log[0] if len(smk.log) else None) as log:
-        return main(smk, log)
+        out = main(smk, log)
+        from granular.precision import job_cost_line
+        log(job_cost_line())               # the job's exact CPU time, for the cost table
+        return out

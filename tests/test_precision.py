@@ -93,6 +93,41 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
     assert "| `simulate` | 2 | 147.0 | 150.0 | 100.0 | 250 |" in md and "`fig2`" in md.split("Missing")[1]
 
 
+def test_a_job_s_own_cpu_count_replaces_the_benchmark_s_sampled_one(tmp_path):
+    """Snakemake's benchmark samples every 0.5 s for 15 s, then every 30 s: a 40 s job's cpu_time
+    stops near 15 s. The job's own count (its log's last [job cost] line) is used where it exists."""
+    b = tmp_path / "b.tsv"
+    b.write_text("s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+                 "40\t0:00:40\t200\t1\t1\t1\t0\t0\t50\t15.1\n")
+    log = tmp_path / "a.log"
+    log.write_text("[12:00:00 +    0.0s] start\n[12:00:40 +   40.0s] [job cost] cpu_time=1.000 self=1 children=0 "
+                   "max_rss=100.0\n[12:00:40 +   40.0s] [job cost] cpu_time=39.500 self=30.0 children=9.5 "
+                   "max_rss=350.0\n")
+    jobs = {"a": {"rule": "a", "benchmark": str(b), "log": str(log)},
+            "b": {"rule": "b", "benchmark": str(b), "log": str(tmp_path / "none.log")}}   # no count: benchmark
+    t = precision.cost_tables(jobs, {"all": ["a", "b"]})
+    assert t["jobs"]["a"]["cpu_time"] == 39.5 and t["jobs"]["a"]["cpu_time_benchmark"] == 15.1   # the last line
+    assert t["jobs"]["a"]["max_rss"] == 350.0 and t["jobs"]["b"]["cpu_time"] == 15.1
+    assert t["total"]["cpu_time_s"] == pytest.approx(39.5 + 15.1)
+    assert precision.read_job_cost(None) is None and precision.read_job_cost(tmp_path / "none.log") is None
+
+
+def test_job_cost_line_counts_the_process_and_its_waited_for_children():
+    import subprocess
+    import sys
+    import time
+    before = precision.read_job_cost_line(precision.job_cost_line())
+    c0 = time.process_time()
+    while time.process_time() - c0 < 0.3:
+        pass
+    subprocess.run([sys.executable, "-c", "import time\nc=time.process_time()\nwhile time.process_time()-c<0.5: pass"],
+                   check=True)
+    after = precision.read_job_cost_line(precision.job_cost_line())
+    assert after["self"] - before["self"] >= 0.29
+    assert after["children"] - before["children"] >= 0.49
+    assert after["cpu_time"] == pytest.approx(after["self"] + after["children"], abs=2e-3)
+
+
 def test_figure_starts_where_the_run_trusts_its_error():
     from granular import run
     assert precision.FIRST_BATCH == run.MIN_BATCHES
@@ -112,12 +147,12 @@ def test_simulation_breakdown_sums_the_phases_and_the_rest(tmp_path):
             "fig1": {"rule": "fig1", "cpu_time": 9.0}}
     b = precision.simulation_breakdown(files, jobs)
     assert b["runs"] == 2 and b["phases_cpu_s"]["event_loop"] == 5.0
-    assert b["benchmark_cpu_s"] == 9.0
+    assert b["jobs_cpu_s"] == 9.0
     assert abs(b["outside_cpu_s"] - (9.0 - 5.0 - 2 * 0.1 * (len(precision.SIM_PHASES) - 1))) < 1e-12
     md = precision.cost_markdown({"total": {"measured": 1, "jobs": 1, "cpu_time_s": 1.0, "wall_time_s": 1.0,
                                             "max_rss_mb": 1.0, "wall_time_2cores_estimate_s": 1.0},
                                   "per_figure": {}, "per_rule": {}, "missing": [], "simulate_breakdown": b})
-    assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| rest (benchmark minus phases) | 2.4 | 26.7% |" in md
+    assert "| event loop and sampling | 5.0 | 55.6% |" in md and "| rest (job CPU minus phases) | 2.4 | 26.7% |" in md
 
 
 def test_cones_follow_snakemake_s_record_of_each_job_s_inputs(tmp_path):
@@ -150,7 +185,9 @@ def test_cones_follow_snakemake_s_record_of_each_job_s_inputs(tmp_path):
     assert groups["fig1"] == ["aggregate/s", "fig1", "numba_cache", "simulate/a"]
     assert groups["fig2"] == ["fig2:figs/f2.pdf", "numba_cache", "simulate/b"]     # a job without a log
     assert len(groups["all"]) == 6
-    assert jobs["simulate/a"] == {"rule": "simulate", "benchmark": "results/benchmarks/simulate/a.tsv"}
+    assert jobs["simulate/a"] == {"rule": "simulate", "benchmark": "results/benchmarks/simulate/a.tsv",
+                                  "log": "results/logs/simulate/a.log"}
+    assert "log" not in jobs["fig2:figs/f2.pdf"]
     assert jobs["fig2:figs/f2.pdf"]["rule"] == "fig2"
     with pytest.raises(FileNotFoundError, match="drop-metadata"):
         precision.read_metadata(tmp_path / "nowhere")

@@ -697,6 +697,7 @@ def test_e2e_error_vs_runtime_and_cost_table(e2e):
         assert acc["max_rel_error"].values[list(acc["method"].values).index("closed_form")] < 1e-12
     cost = json.loads((res / "paper_figures/COST.json").read_text())
     assert cost["missing"] == []                                               # every job left a benchmark
+    assert [j for j, v in cost["jobs"].items() if "cpu_time_benchmark" not in v] == []   # and its own CPU count
     assert cost["total"]["jobs"] >= len(plan.runs) + 2 * len(plan.scenes) + 5
     for fig in ("fig1", "fig2", "fig3", "fig4", "fig5", "error_vs_runtime", "summary", "all"):
         assert cost["per_figure"][fig]["cpu_time_s"] > 0, fig

@@ -5,9 +5,10 @@
   accuracy table (``scripts/theory_accuracy.py``: dims ``method``; ``max_rel_error``,
   ``max_rel_error_F``, ``max_rel_error_G``, ``time_per_eval_s``), and returns exactly the plotted
   series; :func:`plot_error_vs_runtime` draws them.
-* :func:`read_benchmarks` / :func:`cost_tables` / :func:`cost_markdown` turn Snakemake's benchmark
-  files (TSV: ``s``, ``h:m:s``, ``max_rss``, ..., ``cpu_time``) into CPU time and peak memory per
-  rule and per figure (summed over the jobs of its dependency cone).
+* :func:`read_benchmark` / :func:`cost_tables` / :func:`cost_markdown` turn Snakemake's benchmark
+  files (TSV: ``s``, ``h:m:s``, ``max_rss``, ..., ``cpu_time``) and each job's own CPU count (the
+  :func:`job_cost_line` at the end of its log) into CPU time and peak memory per rule and per
+  figure (summed over the jobs of its dependency cone).
 """
 from __future__ import annotations
 
@@ -208,6 +209,35 @@ def plot_error_vs_runtime(d):
 
 
 # --------------------------------------------------------------------------- cost table
+JOB_COST_TAG = "[job cost]"   # the last line of every rule job's log (scripts/_helpers.run)
+
+
+def job_cost_line() -> str:
+    """This process's CPU seconds since it started (self and waited-for children, user + system)
+    and peak RSS, as the log line :func:`read_job_cost` reads. Snakemake's benchmark samples a
+    job every 0.5 s for its first 15 s and then every 30 s, so it misses up to 30 s of a longer job."""
+    import resource
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    own, kids = s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
+    return (f"{JOB_COST_TAG} cpu_time={own + kids:.3f} self={own:.3f} children={kids:.3f} "
+            f"max_rss={max(s.ru_maxrss, c.ru_maxrss) / 1024:.1f}")      # ru_maxrss is in KiB on Linux
+
+
+def read_job_cost(log_path) -> dict | None:
+    """The last :func:`job_cost_line` of a job's log as floats (cpu_time [s], max_rss [MB], ...),
+    or None (no log, or a job that failed or ran before the line existed)."""
+    p = Path(log_path) if log_path else None
+    if p is None or not p.is_file():
+        return None
+    lines = [x for x in p.read_text(errors="replace").splitlines() if JOB_COST_TAG in x]
+    return read_job_cost_line(lines[-1]) if lines else None
+
+
+def read_job_cost_line(line: str) -> dict:
+    """One :func:`job_cost_line` (anything before its tag ignored) as a dict of floats."""
+    return {k: float(v) for k, v in (kv.split("=", 1) for kv in line.split(JOB_COST_TAG, 1)[1].split())}
+
+
 def read_benchmark(path):
     """One Snakemake benchmark TSV as a dict of floats (mean over repeats), or None if missing."""
     import pandas as pd
@@ -260,11 +290,11 @@ def recorded_jobs(records: dict, targets: dict, logs_dir, bench_dir):
     def job_of(rec, path):
         log = (rec.get("log") or [None])[0]
         try:
-            jid = Path(log).relative_to(logs_dir).with_suffix("").as_posix()
+            jid, own = Path(log).relative_to(logs_dir).with_suffix("").as_posix(), {"log": os.path.normpath(log)}
         except (TypeError, ValueError):                # no log in results/logs: named by its output
-            jid = f"{rec['rule']}:{path}"
+            jid, own = f"{rec['rule']}:{path}", {}
         jobs.setdefault(jid, {"rule": jid.split("/")[0].split(":")[0],
-                              "benchmark": str(bench_dir / f"{jid}.tsv")})
+                              "benchmark": str(bench_dir / f"{jid}.tsv"), **own})
         return jid
 
     for name, files in targets.items():
@@ -285,9 +315,16 @@ def recorded_jobs(records: dict, targets: dict, logs_dir, bench_dir):
 def cost_tables(jobs: dict, groups: dict):
     """``jobs``: job id -> {"rule": name, "benchmark": path}; ``groups``: figure/target -> list of
     job ids in its dependency cone. Returns a dict with per-rule, per-group and total sums of
-    CPU time [s] and wall time [s], the peak RSS [MB] (max over the jobs) and missing benchmarks."""
+    CPU time [s] and wall time [s], the peak RSS [MB] (max over the jobs) and missing benchmarks.
+    A job's CPU time is its own count (:func:`read_job_cost`, from ``"log"``) where its log has one,
+    else the benchmark's sampled ``cpu_time`` (kept as ``cpu_time_benchmark``)."""
     bench = {j: read_benchmark(v["benchmark"]) for j, v in jobs.items()}
     missing = sorted(j for j, b in bench.items() if b is None)
+    for j, b in bench.items():
+        own = read_job_cost(jobs[j].get("log")) if b is not None else None
+        if own is not None:
+            b["cpu_time_benchmark"], b["cpu_time"] = b.get("cpu_time", math.nan), own["cpu_time"]
+            b["max_rss"] = float(np.nanmax([b.get("max_rss", math.nan), own.get("max_rss", math.nan)]))
 
     def summarise(ids):
         have = [bench[j] for j in ids if bench.get(j) is not None]
@@ -353,7 +390,7 @@ def merit_markdown(d, before: dict | None = None, before_note: str = "") -> str:
 
 def simulation_breakdown(run_files, jobs: dict):
     """Where the simulate jobs' CPU time goes: the runs' ``cost_<phase>_cpu_s`` attributes summed,
-    and the rest of the jobs' benchmark CPU time (outside the script: Snakemake's job start)."""
+    and the rest of the jobs' CPU time (``jobs``' ``cpu_time``: what the phases do not cover)."""
     import netCDF4
     total = {k: 0.0 for k, _ in SIM_PHASES}
     n = 0
@@ -368,7 +405,7 @@ def simulation_breakdown(run_files, jobs: dict):
             total[k] += v if math.isfinite(v) else 0.0
     bench = sum(float(v.get("cpu_time", 0.0) or 0.0) for j, v in jobs.items() if v.get("rule") == "simulate"
                 and math.isfinite(float(v.get("cpu_time", math.nan) or math.nan)))
-    return {"runs": n, "phases_cpu_s": total, "benchmark_cpu_s": float(bench),
+    return {"runs": n, "phases_cpu_s": total, "jobs_cpu_s": float(bench),
             "outside_cpu_s": float(bench - sum(total.values()))}
 
 
@@ -379,9 +416,12 @@ def _fmt_s(x):
 def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
     tot = t["total"]
     lines = [f"# {title}", "",
-             "From Snakemake's benchmark files (`results/benchmarks/**.tsv`, one per job): `cpu_time` "
-             "(user + system CPU seconds of the job's processes), `s` (wall seconds), `max_rss` (peak "
-             "resident memory, MB). Per figure: summed over the jobs of its dependency cone, as Snakemake "
+             "CPU time: each job's own count of its user + system CPU seconds since its process started, its "
+             "waited-for child processes included (the `[job cost]` line that scripts/_helpers.py writes at the end "
+             "of the job's log; Snakemake's benchmark samples CPU every 0.5 s for 15 s and then every 30 s, and so "
+             "misses up to 30 s of a longer job). Wall seconds (`s`) and peak resident memory (`max_rss`, MB, the "
+             "larger of the job's count and the benchmark's): Snakemake's benchmark files "
+             "(`results/benchmarks/**.tsv`, one per job). Per figure: summed over the jobs of its dependency cone, as Snakemake "
              "recorded each job's inputs (shared runs count in every figure that needs them, so the figure "
              "rows do not add up to the total; numba_cache, on which no job depends, counts in `all` only). Per rule, the longest job and the peak RSS are what the rules' "
              "`resources` (mem_mb, runtime) are set from (the same numbers: COST.json).", "",
@@ -400,18 +440,18 @@ def cost_markdown(t: dict, title: str = "Cost of the reproduction") -> str:
         lines.append("")
     b = t.get("simulate_breakdown")
     if b and b["runs"]:
-        tot_b = max(b["benchmark_cpu_s"], 1e-9)
+        tot_b = max(b["jobs_cpu_s"], 1e-9)
         lines += ["## Where a simulation's CPU time goes", "",
                   f"Summed over {b['runs']} simulate jobs, from each run file's `cost_*_cpu_s` attributes "
                   "(scripts/simulate.py and granular.run time each phase with the process's own CPU clock, "
-                  "which includes Snakemake's script preamble). The last rows compare with Snakemake's "
-                  "benchmark files, which sample the job's CPU time every few seconds and so miss part of "
-                  "it: a negative 'rest' is that sampling error, not time spent elsewhere.", "",
+                  "which includes Snakemake's script preamble). The rest is the jobs' own CPU count minus "
+                  "the phases: the end of the script after the file is written (closing the log, "
+                  "interpreter exit is not counted).", "",
                   "| phase | CPU time [s] | share of the jobs' CPU time |", "|---|---:|---:|"]
         for k, label in SIM_PHASES:
             lines.append(f"| {label} | {_fmt_s(b['phases_cpu_s'][k])} | {b['phases_cpu_s'][k] / tot_b:.1%} |")
-        lines += [f"| rest (benchmark minus phases) | {_fmt_s(b['outside_cpu_s'])} | {b['outside_cpu_s'] / tot_b:.1%} |",
-                  f"| **all simulate jobs (benchmarks)** | {_fmt_s(b['benchmark_cpu_s'])} | 100% |", ""]
+        lines += [f"| rest (job CPU minus phases) | {_fmt_s(b['outside_cpu_s'])} | {b['outside_cpu_s'] / tot_b:.1%} |",
+                  f"| **all simulate jobs (their own CPU count)** | {_fmt_s(b['jobs_cpu_s'])} | 100% |", ""]
     if t["missing"]:
         lines += ["## Missing benchmarks", "", "Jobs without a benchmark file (not run in this results/ tree):", ""]
         lines += [f"* `{j}`" for j in t["missing"]] + [""]

@@ -48,7 +48,8 @@ defaults:
     t_warmup: 20.0
     t_sample: 3000.0        # the runs are cheap (~1e6 collisions/s): sample long, stop at the target
     dt_sample: 2.0e-3        # the finest interval; tau_fraction picks the interval a run needs
-    tau_fraction: 0.25       # sample every 1/4 of theta's correlation time (0.5 % more variance)
+    tau_fraction: 0.25       # sample every 1/4 of the shortest of theta's, T_xy's and T_z's
+                             # correlation times (0.5 % more variance)
     target_rel_err: 0.002
     min_t_sample: 60.0
     max_cpu_s: 120.0

@@ -65,6 +65,23 @@ def test_sampling_stride_from_the_correlation_time():
 
 
 @pytest.mark.unit
+def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
+    """T_xy slow (tau 0.05 s), T_z fast (0.01 s): theta mixes both (about 0.03 s), and the stride
+    follows T_z's, the shortest, so T_z's error loses no more than theta's would."""
+    rng = np.random.default_rng(5)
+    dt, n = 1e-3, 400_000
+    slow, fast = _ar1(n, math.exp(-dt / 0.05), rng), _ar1(n, math.exp(-dt / 0.01), rng)
+    S = _samples(1.0 + 0.01 * slow, 2.0 + 0.02 * fast)
+    ctrl = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.25)
+    m, t_meas, _, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    assert ok and t_meas == pytest.approx(0.01, rel=0.2)
+    assert m == int(0.25 * t_meas // dt) == 2
+    only_theta = _samples(1.0 + 0.01 * slow, np.full(n, 2.0))     # a constant T_z sets no bound
+    assert run.sampling_stride(only_theta, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[1] == \
+        pytest.approx(0.05, rel=0.2)
+
+
+@pytest.mark.unit
 def test_set_sample_interval_moves_the_next_sample():
     ph = Physics(N=10)
     st = run.make_state(ph, RunControl(dt_sample=1e-3, t_sample=1.0), Diagnostics(profiles=False))

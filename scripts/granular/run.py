@@ -287,24 +287,28 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     """Samples to skip (an integer m >= 1: sample every m dt) from warm-up samples ``S`` (every dt,
     over t s, with ``collisions`` particle collisions counted in it; pairs count twice).
 
-    theta's samples are needed only every tau_fraction x its integrated autocorrelation time
-    tau = (g - 1) dt / 2 (g = n err^2 / var, the statistical inefficiency from blocking): sampling
-    an exponentially correlated series every Delta costs coth(Delta / 2 tau) Delta / 2 tau - 1 of
-    the variance, 0.5 % at Delta = tau / 4. Profiles and histograms resample a particle only once it
-    has collided, so with them the interval is also at most tau_fraction x a particle's mean time
-    between collisions. Returns (m, tau, collision interval, plateau of the tau estimate)."""
+    theta, T_xy and T_z are needed only every tau_fraction x their integrated autocorrelation time
+    tau = (g - 1) dt / 2 (g = n err^2 / var, the statistical inefficiency from blocking), the
+    smallest of the three: sampling an exponentially correlated series every Delta costs
+    coth(Delta / 2 tau) Delta / 2 tau - 1 of the variance, 0.5 % at Delta = tau / 4. Profiles and
+    histograms resample a particle only once it has collided, so with them the interval is also at
+    most tau_fraction x a particle's mean time between collisions. Returns (m, tau, collision
+    interval, plateau of theta's tau estimate)."""
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
         return 1, nan, nan, False
     txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
     tz = S[:, engine.S_TZ]
     r = txy.mean() / tz.mean()
-    x = (txy - r * tz) / tz.mean()
-    err, plateau = stats.blocking_error(x)
-    var = float(x.var())
-    if not (plateau and var > 0 and math.isfinite(err)):
-        return 1, nan, nan, False                   # too short a warm-up to measure tau: keep dt
-    tau = max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0
+    taus = []
+    for i, x in enumerate(((txy - r * tz) / tz.mean(), txy / txy.mean(), tz / tz.mean())):
+        err, plateau = stats.blocking_error(x)
+        var = float(x.var())
+        if i == 0 and not (plateau and var > 0 and math.isfinite(err)):
+            return 1, nan, nan, False               # too short a warm-up to measure theta's tau: keep dt
+        if plateau and var > 0 and math.isfinite(err):   # a T without a plateau has the longer tau
+            taus.append(max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0)
+    tau = min(taus)
     want = ctrl.tau_fraction * tau
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
     if diag.profiles or diag.hist:
@@ -471,7 +475,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
         if stride > 1:
             dt = stride * ctrl.dt_sample
             set_sample_interval(st, dt)
-        log(f"sampling every {dt:.4g} s (theta's correlation time in the warm-up {tau:.3g} s, "
+        log(f"sampling every {dt:.4g} s (the shortest correlation time of theta, T_xy, T_z in the warm-up {tau:.3g} s, "
             f"a particle's time between collisions {t_coll:.3g} s)")
     warm_C = st.C.copy()
     st.C[:] = 0

@@ -240,7 +240,7 @@ _MAX_HITS = 120      # beyond: the particle rides the plate (relative speed -> 0
 _SIG_HITS = 12       # collision sequences are told apart up to this many hits
 
 
-def _trajectories(wf, c, th):
+def _trajectories(wf, c, th, max_hits=_MAX_HITS):
     """First hits at phases th of particles arriving with speeds c: (valid, weight, gain, sig).
 
     valid: a genuine first hit (V_b + c > 0 and the backward flight line stays above the plate for
@@ -248,7 +248,8 @@ def _trajectories(wf, c, th):
     gain = (w_final^2 - c^2)/2; sig: signature of the collision sequence (hit count up to
     _SIG_HITS and the smooth pieces of the plate motion hit), constant where the integrand is smooth.
     A particle still caught after _MAX_HITS hits moves with the plate at vanishing relative speed
-    (plate frame: elastic bouncing in the plate's inertial force) and leaves it at max |V_b|."""
+    (plate frame: elastic bouncing in the plate's inertial force) and leaves it at max |V_b|.
+    max_hits=_SIG_HITS gives the same sig (fixed after _SIG_HITS hits) but not the same gain."""
     th = np.asarray(th, dtype=float).ravel()
     c = np.broadcast_to(np.asarray(c, dtype=float), th.shape).ravel()
     n = th.size
@@ -263,7 +264,7 @@ def _trajectories(wf, c, th):
     nh = np.ones(n, dtype=np.int64)
     sig = wf.seg(th).astype(np.int64)
     active = valid & (w < wf.U)
-    for k in range(1, _MAX_HITS):
+    for k in range(1, max_hits):
         if not active.any():
             break
         idx = np.nonzero(active)[0]
@@ -281,6 +282,11 @@ def _trajectories(wf, c, th):
     w = np.where(active, wf.U, w)   # riding limit
     sig = np.where(valid, np.minimum(nh, _SIG_HITS) * (1 << _SIG_HITS) + sig, -1)
     return valid, np.where(valid, weight, 0.0), 0.5 * (w * w - c * c), sig
+
+
+def _signature(wf, c, th):
+    """sig of :func:`_trajectories` alone: hits beyond the _SIG_HITS-th do not change it."""
+    return _trajectories(wf, c, th, max_hits=_SIG_HITS)[3]
 
 
 def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
@@ -308,7 +314,7 @@ def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
                                             (sp[:, None] - geo[None, :]).ravel()]), 1.0))
     grid = np.append(grid, 1.0)
     ng = grid.size
-    sig = _trajectories(wf, np.repeat(cs, ng), np.tile(grid, nc))[3].reshape(nc, ng)
+    sig = _signature(wf, np.repeat(cs, ng), np.tile(grid, nc)).reshape(nc, ng)
     chg = sig[:, :-1] != sig[:, 1:]
     ic, jc = np.nonzero(chg)
     lo, hi, cell_hi, right_sig = grid[jc], grid[jc + 1], grid[jc + 1], sig[ic, jc + 1]
@@ -317,14 +323,14 @@ def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
     for _ in range(64):
         if not lo.size:
             break
-        s_lo = _trajectories(wf, cc, lo)[3]
+        s_lo = _signature(wf, cc, lo)
         for _ in range(56):   # grid cells are at most 1/M wide: 2^-56 / M is below one ulp
             mid = 0.5 * (lo + hi)
-            same = _trajectories(wf, cc, mid)[3] == s_lo
+            same = _signature(wf, cc, mid) == s_lo
             lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
         br_c.append(ic)
         br_t.append(hi)
-        more = _trajectories(wf, cc, hi)[3] != right_sig   # a further change right of this one
+        more = _signature(wf, cc, hi) != right_sig   # a further change right of this one
         lo, hi, cell_hi, right_sig, cc, ic = hi[more], cell_hi[more], cell_hi[more], right_sig[more], cc[more], ic[more]
     br_c = np.concatenate(br_c) if br_c else np.zeros(0, dtype=int)
     br_t = np.concatenate(br_t) if br_t else np.zeros(0)

@@ -106,6 +106,33 @@ def run(main, rule: str, cli=None, **wildcards):
         smk = mock_snakemake(wildcards.pop("rule", rule), **wildcards)
     with log_to(smk.log[0] if len(smk.log) else None) as log:
         out = main(smk, log)
-        from granular.precision import job_cost_line
         log(job_cost_line())               # the job's exact CPU time, for the cost table
         return out
+
+
+JOB_COST_TAG = "[job cost]"   # the last line of every rule job's log (:func:`run`)
+
+
+def job_cost_line() -> str:
+    """This process's CPU seconds since it started (self and waited-for children, user + system)
+    and peak RSS, as the log line :func:`read_job_cost` reads (the cost table's CPU time)."""
+    import resource
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    own, kids = s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
+    return (f"{JOB_COST_TAG} cpu_time={own + kids:.3f} self={own:.3f} children={kids:.3f} "
+            f"max_rss={max(s.ru_maxrss, c.ru_maxrss) / 1024:.1f}")      # ru_maxrss is in KiB on Linux
+
+
+def read_job_cost(log_path) -> dict | None:
+    """The last :func:`job_cost_line` of a job's log as floats (cpu_time [s], max_rss [MB], ...),
+    or None (no log, or a job that failed or ran before the line existed)."""
+    p = Path(log_path) if log_path else None
+    if p is None or not p.is_file():
+        return None
+    lines = [x for x in p.read_text(errors="replace").splitlines() if JOB_COST_TAG in x]
+    return read_job_cost_line(lines[-1]) if lines else None
+
+
+def read_job_cost_line(line: str) -> dict:
+    """One :func:`job_cost_line` (anything before its tag ignored) as a dict of floats."""
+    return {k: float(v) for k, v in (kv.split("=", 1) for kv in line.split(JOB_COST_TAG, 1)[1].split())}

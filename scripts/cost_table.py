@@ -1,11 +1,12 @@
-"""Cost table from Snakemake's benchmark files: CPU time and peak memory per rule and per figure
+"""Cost table from each job's own CPU count (its log's last line) and Snakemake's benchmark files
+(wall time, memory): CPU time and peak memory per rule and per figure
 (a figure's jobs: its dependency cone, as Snakemake recorded each job's inputs).
 
 By hand: python scripts/cost_table.py [configfile=...]   (mocks rule ``cost_table``, scripts/_helpers.py)
 """
 import json
 
-from _helpers import run
+from _helpers import read_job_cost, run
 from granular import precision
 from granular.io import provenance, write_text
 
@@ -15,7 +16,8 @@ def main(snakemake, log):
     targets = {**{k: list(v) for k, v in p.targets.items()}, "all": list(snakemake.input)}
     records = precision.read_metadata(p.metadata)   # what Snakemake recorded of each job's inputs
     jobs, groups = precision.recorded_jobs(records, targets, p.logs, p.benchmarks)
-    t = precision.cost_tables(jobs, groups)
+    own = {j: c for j, v in jobs.items() if (c := read_job_cost(v.get("log"))) is not None}
+    t = precision.cost_tables(jobs, groups, own)
     t["simulate_breakdown"] = precision.simulation_breakdown(list(snakemake.input.runs), t["jobs"])
     md, data = snakemake.output.md, snakemake.output.data
     write_text(precision.cost_markdown(t), md)

@@ -96,6 +96,7 @@ def test_cost_tables_sum_per_rule_and_figure(tmp_path):
 def test_a_job_s_own_cpu_count_replaces_the_benchmark_s_sampled_one(tmp_path):
     """Snakemake's benchmark samples every 0.5 s for 15 s, then every 30 s: a 40 s job's cpu_time
     stops near 15 s. The job's own count (its log's last [job cost] line) is used where it exists."""
+    import _helpers
     b = tmp_path / "b.tsv"
     b.write_text("s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
                  "40\t0:00:40\t200\t1\t1\t1\t0\t0\t50\t15.1\n")
@@ -103,29 +104,37 @@ def test_a_job_s_own_cpu_count_replaces_the_benchmark_s_sampled_one(tmp_path):
     log.write_text("[12:00:00 +    0.0s] start\n[12:00:40 +   40.0s] [job cost] cpu_time=1.000 self=1 children=0 "
                    "max_rss=100.0\n[12:00:40 +   40.0s] [job cost] cpu_time=39.500 self=30.0 children=9.5 "
                    "max_rss=350.0\n")
-    jobs = {"a": {"rule": "a", "benchmark": str(b), "log": str(log)},
-            "b": {"rule": "b", "benchmark": str(b), "log": str(tmp_path / "none.log")}}   # no count: benchmark
-    t = precision.cost_tables(jobs, {"all": ["a", "b"]})
-    assert t["jobs"]["a"]["cpu_time"] == 39.5 and t["jobs"]["a"]["cpu_time_benchmark"] == 15.1   # the last line
+    own = {"a": _helpers.read_job_cost(log)}
+    assert own["a"] == {"cpu_time": 39.5, "self": 30.0, "children": 9.5, "max_rss": 350.0}       # the last line
+    assert _helpers.read_job_cost(None) is None and _helpers.read_job_cost(tmp_path / "none.log") is None
+    jobs = {"a": {"rule": "a", "benchmark": str(b)}, "b": {"rule": "b", "benchmark": str(b)}}   # b: no count
+    t = precision.cost_tables(jobs, {"all": ["a", "b"]}, own)
+    assert t["jobs"]["a"]["cpu_time"] == 39.5 and t["jobs"]["a"]["cpu_time_benchmark"] == 15.1
     assert t["jobs"]["a"]["max_rss"] == 350.0 and t["jobs"]["b"]["cpu_time"] == 15.1
     assert t["total"]["cpu_time_s"] == pytest.approx(39.5 + 15.1)
-    assert precision.read_job_cost(None) is None and precision.read_job_cost(tmp_path / "none.log") is None
 
 
-def test_job_cost_line_counts_the_process_and_its_waited_for_children():
+def test_job_cost_line_counts_the_process_and_its_waited_for_children(tmp_path):
+    """The line _helpers.run ends every job's log with (what the cost table reads back)."""
     import subprocess
     import sys
     import time
-    before = precision.read_job_cost_line(precision.job_cost_line())
+
+    import _helpers
+    before = _helpers.read_job_cost_line(_helpers.job_cost_line())
     c0 = time.process_time()
     while time.process_time() - c0 < 0.3:
         pass
     subprocess.run([sys.executable, "-c", "import time\nc=time.process_time()\nwhile time.process_time()-c<0.5: pass"],
                    check=True)
-    after = precision.read_job_cost_line(precision.job_cost_line())
+    after = _helpers.read_job_cost_line(_helpers.job_cost_line())
     assert after["self"] - before["self"] >= 0.29
     assert after["children"] - before["children"] >= 0.49
     assert after["cpu_time"] == pytest.approx(after["self"] + after["children"], abs=2e-3)
+    log = tmp_path / "x.log"
+    with _helpers.log_to(log) as say:
+        say(_helpers.job_cost_line())
+    assert _helpers.read_job_cost(log)["cpu_time"] >= after["cpu_time"]
 
 
 def test_figure_starts_where_the_run_trusts_its_error():

@@ -209,35 +209,6 @@ def plot_error_vs_runtime(d):
 
 
 # --------------------------------------------------------------------------- cost table
-JOB_COST_TAG = "[job cost]"   # the last line of every rule job's log (scripts/_helpers.run)
-
-
-def job_cost_line() -> str:
-    """This process's CPU seconds since it started (self and waited-for children, user + system)
-    and peak RSS, as the log line :func:`read_job_cost` reads. Snakemake's benchmark samples a
-    job every 0.5 s for its first 15 s and then every 30 s, so it misses up to 30 s of a longer job."""
-    import resource
-    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    own, kids = s.ru_utime + s.ru_stime, c.ru_utime + c.ru_stime
-    return (f"{JOB_COST_TAG} cpu_time={own + kids:.3f} self={own:.3f} children={kids:.3f} "
-            f"max_rss={max(s.ru_maxrss, c.ru_maxrss) / 1024:.1f}")      # ru_maxrss is in KiB on Linux
-
-
-def read_job_cost(log_path) -> dict | None:
-    """The last :func:`job_cost_line` of a job's log as floats (cpu_time [s], max_rss [MB], ...),
-    or None (no log, or a job that failed or ran before the line existed)."""
-    p = Path(log_path) if log_path else None
-    if p is None or not p.is_file():
-        return None
-    lines = [x for x in p.read_text(errors="replace").splitlines() if JOB_COST_TAG in x]
-    return read_job_cost_line(lines[-1]) if lines else None
-
-
-def read_job_cost_line(line: str) -> dict:
-    """One :func:`job_cost_line` (anything before its tag ignored) as a dict of floats."""
-    return {k: float(v) for k, v in (kv.split("=", 1) for kv in line.split(JOB_COST_TAG, 1)[1].split())}
-
-
 def read_benchmark(path):
     """One Snakemake benchmark TSV as a dict of floats (mean over repeats), or None if missing."""
     import pandas as pd
@@ -312,19 +283,21 @@ def recorded_jobs(records: dict, targets: dict, logs_dir, bench_dir):
     return dict(sorted(jobs.items())), groups
 
 
-def cost_tables(jobs: dict, groups: dict):
+def cost_tables(jobs: dict, groups: dict, own: dict | None = None):
     """``jobs``: job id -> {"rule": name, "benchmark": path}; ``groups``: figure/target -> list of
     job ids in its dependency cone. Returns a dict with per-rule, per-group and total sums of
     CPU time [s] and wall time [s], the peak RSS [MB] (max over the jobs) and missing benchmarks.
-    A job's CPU time is its own count (:func:`read_job_cost`, from ``"log"``) where its log has one,
-    else the benchmark's sampled ``cpu_time`` (kept as ``cpu_time_benchmark``)."""
+    ``own``: job id -> the job's own count ({"cpu_time": s, "max_rss": MB}, from the end of its log):
+    Snakemake's benchmark samples CPU every 0.5 s for 15 s and then every 30 s, so it misses up to
+    30 s of a longer job. Where a job has its own count it replaces the benchmark's ``cpu_time``
+    (kept as ``cpu_time_benchmark``)."""
     bench = {j: read_benchmark(v["benchmark"]) for j, v in jobs.items()}
     missing = sorted(j for j, b in bench.items() if b is None)
     for j, b in bench.items():
-        own = read_job_cost(jobs[j].get("log")) if b is not None else None
-        if own is not None:
-            b["cpu_time_benchmark"], b["cpu_time"] = b.get("cpu_time", math.nan), own["cpu_time"]
-            b["max_rss"] = float(np.nanmax([b.get("max_rss", math.nan), own.get("max_rss", math.nan)]))
+        c = (own or {}).get(j)
+        if b is not None and c is not None:
+            b["cpu_time_benchmark"], b["cpu_time"] = b.get("cpu_time", math.nan), c["cpu_time"]
+            b["max_rss"] = float(np.nanmax([b.get("max_rss", math.nan), c.get("max_rss", math.nan)]))
 
     def summarise(ids):
         have = [bench[j] for j in ids if bench.get(j) is not None]

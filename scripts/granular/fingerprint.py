@@ -36,7 +36,8 @@ def _strip_docstrings(tree):
     return tree
 
 
-def normalised(source: str) -> str:
+@lru_cache(maxsize=None)
+def normalised(source: str) -> str:   # keyed by the text: a DAG asks for each module many times
     """The syntax tree of ``source`` as text, without docstrings, comments or positions."""
     return ast.dump(_strip_docstrings(ast.parse(source)), include_attributes=False)
 
@@ -132,9 +133,13 @@ def closure(modules) -> list[str]:
         seen.add(mod)
         parts = mod.split(".")
         todo.extend(".".join(parts[:k]) for k in range(1, len(parts)))      # parents run first
-        path = _module_path(mod)
-        todo.extend(_imported_modules(ast.walk(_tree(path)), _package_of(mod), str(path)))
+        todo.extend(_module_imports(mod, _module_path(mod).read_text()))
     return sorted(seen)
+
+
+@lru_cache(maxsize=None)
+def _module_imports(mod: str, text: str) -> frozenset:   # keyed by the text, as _parse
+    return frozenset(_imported_modules(ast.walk(_parse(text)), _package_of(mod), str(_module_path(mod))))
 
 
 def _script_modules(path: Path) -> set:

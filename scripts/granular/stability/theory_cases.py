@@ -132,12 +132,24 @@ def case_theory_psi_range(level):
     return rec
 
 
+def _stratified_uniforms(n, rng):
+    """(u_t, u_c, m): 2 m^2 >= n points, two independent uniform points in each cell of an m x m
+    grid on the unit square (cell k = rows 2k, 2k+1), so a pair's difference gives its cell's variance."""
+    m = max(1, math.ceil(math.sqrt(n / 2)))
+    i, j = np.divmod(np.repeat(np.arange(m * m), 2), m)
+    return (i + rng.uniform(size=i.size)) / m, (j + rng.uniform(size=j.size)) / m, m
+
+
 def _mc_plate_gain(gamma, drive, n, rng, ncheck=400):
     """Independent Monte Carlo of the ballistic plate model (no gravity over the stroke, as in
     [f3]): flux-weighted Maxwellian arrivals at a uniformly random time onto z_b(t); every hit is
     elastic in the plate frame; the particle is followed until it can no longer be caught (above
-    the plate's reach while moving up). Returns psi estimate = <total gain> / (4 u^2) and its
-    standard error. Units: a = 1, w = 1 (period 2 pi)."""
+    the plate's reach while moving up). Returns psi estimate = <total gain> / (4 u^2), its
+    standard error and the number of samples (>= n). Units: a = 1, w = 1 (period 2 pi).
+
+    Arrival phase and speed are stratified (_stratified_uniforms): the gain is smooth in both
+    over most of the square, so the same error needs ~10-100 x fewer samples than iid draws. The
+    error is the stratified one, from the pair differences, (1/H) sqrt(sum (x1 - x2)^2 / 4)."""
     a, w = 1.0, 1.0
     if drive == "sine":
         zb = lambda t: a * np.sin(w * t)  # noqa: E731
@@ -155,11 +167,13 @@ def _mc_plate_gain(gamma, drive, n, rng, ncheck=400):
             return np.where((p >= 0.25) & (p < 0.75), -4 * a / per, 4 * a / per)
         u = 4 * a / per
     T_z = 0.5 * (gamma * u) ** 2
-    # flux-weighted speeds: p(c) ~ c exp(-c^2 / 2T) -> c = sqrt(-2 T ln U)
-    c = np.sqrt(-2 * T_z * np.log(rng.uniform(size=n)))
+    u_t, u_c, m = _stratified_uniforms(n, rng)
+    n = u_t.size
+    # flux-weighted speeds: p(c) ~ c exp(-c^2 / 2T) -> c = sqrt(-2 T ln U), U in (0, 1]
+    c = np.sqrt(-2 * T_z * np.log(1.0 - u_c))
     # arrival: the particle comes down along z = a + c (t_a - t) ... from above the reach; the time
     # at which it passes z = a is uniform over a period
-    t = rng.uniform(0, 2 * math.pi / w, size=n)
+    t = u_t * (2 * math.pi / w)
     z = np.full(n, a)
     v = -c
     gain = np.zeros(n)
@@ -213,7 +227,8 @@ def _mc_plate_gain(gamma, drive, n, rng, ncheck=400):
         vmax = a * w if drive == "sine" else 4 * a / (2 * math.pi / w)
         active[hit[v_out > vmax]] = False
     psi = gain / (4 * u * u)
-    return float(psi.mean()), float(psi.std(ddof=1) / math.sqrt(n))
+    d = psi[0::2] - psi[1::2]
+    return float(psi.mean()), float(math.sqrt(np.sum(d * d) / 4) / (m * m)), n
 
 
 PSI_MC_TOL = 0.01     # |psi_MC/psi - 1|: psi(3) - 1 is 2-3 %, so the unity model fails at every gamma tested
@@ -237,15 +252,17 @@ def case_theory_psi_mc(level):
     exact [f3]) and sine (the MC is the only independent reference for psi_sine)."""
     from .. import theory
     rng = np.random.default_rng(77)
-    n_pilot = 10_000 if level == "full" else 4000
+    n_pilot = 4000
     gammas = (0.3, 1.0, 3.0) if level == "full" else (1.0,)
     rows = []
     for drive in ("triangle", "sine"):
         for gm in gammas:
             ref = float(theory.psi(gm, drive))
-            _, s0 = _mc_plate_gain(gm, drive, n_pilot, rng)
-            n = psi_mc_sample_size(s0 * math.sqrt(n_pilot) / ref)
-            m, s = _mc_plate_gain(gm, drive, n, rng)
+            _, s0, n0 = _mc_plate_gain(gm, drive, n_pilot, rng)
+            # a stratified error falls at least as fast as 1/sqrt(n): sizing up from the pilot is
+            # conservative, sizing down is not (hence n >= the pilot's size)
+            n = psi_mc_sample_size(s0 * math.sqrt(n0) / ref, n_min=n0)
+            m, s, n = _mc_plate_gain(gm, drive, n, rng)
             rows.append((drive, gm, m, s, ref, n))
     rec = Record(case="theory_psi_mc", group="theory")
     rec.outcome = "; ".join(f"{d} gamma={g:g}: MC {m:.4f}+-{s:.4f} vs {r:.4f} ({(m - r) / s:+.1f} sigma, n = {n})"

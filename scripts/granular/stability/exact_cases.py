@@ -77,6 +77,17 @@ def case_single_static_elastic(level):
     return rec
 
 
+QIN_REL_ERR = 0.01    # single_sine_qin (full): standard error of <gain> / (2 a^2 w^2), as strong_shaking's
+
+
+def qin_trials(c_over_aw, rel_err=QIN_REL_ERR):
+    """Trials for a standard error ``rel_err`` of the mean gain over 2 a^2 w^2, so that a 5 % error
+    reads 5 sigma. One hit gains 2 V_b^2 + 2 V_b c; its noise is 2 V_b c, of variance 4 <V_b^2> c^2
+    = 2 a^2 w^2 c^2, i.e. a relative standard deviation c / (sqrt 2 a w) per trial (2.47 at 3.5 a w,
+    2.5 measured)."""
+    return int(math.ceil((c_over_aw / math.sqrt(2.0) / rel_err) ** 2))
+
+
 def case_single_sine_qin(level):
     """N = 1 on a sine plate, f = 5 kHz, a = 1 um (Gamma = 100): mean energy gain of the first plate
     collision of a particle arriving at speed c = 3.5 a w at a uniformly random plate phase.
@@ -92,7 +103,7 @@ def case_single_sine_qin(level):
     z0 = ph.r_p + 10 * ph.a
     per = 1.0 / ph.f
     t_hit_max = (z0 - ph.r_p + ph.a) / c_in * 1.01
-    n = 100_000 if level == "full" else 20_000
+    n = qin_trials(c_in / aw) if level == "full" else 20_000
     rng = np.random.default_rng(2024)
     ctrl = RunControl(dt_sample=t_hit_max + 0.2 * per, seed=1)
     diag = Diagnostics(profiles=False, budget=True)
@@ -255,9 +266,14 @@ def case_tall_flight_walls(level):
     return rec
 
 
-LONG_ELASTIC_EVENTS = {"quick": 2e6, "full": 1e7}   # why: energy_drift_checks
+LONG_ELASTIC_EVENTS = {"quick": 2e6, "full": 2e6}   # why: energy_drift_checks
 ENVELOPE_ULPS = 100.0        # |E/E0 - 1| <= 100 eps sqrt(n): a round-off random walk with room to spare
 DRIFT_ULPS = 0.01            # drift per event: half an ulp of one of 50 particles' energy
+
+
+def drift_events_needed(step_eps, tol=DRIFT_ULPS, n_sigma=4.0):
+    """Events for the drift check's standard error step / sqrt(n) to be tol / n_sigma."""
+    return int(math.ceil((n_sigma * step_eps / tol) ** 2))
 
 
 def energy_drift_checks(n_events, dev, dev_max):
@@ -267,9 +283,10 @@ def energy_drift_checks(n_events, dev, dev_max):
     Round-off makes E/E0 - 1 a random walk in events, of step sigma ~ eps; a systematic error d per
     event adds d n. Drift per event: the final value over n (the maximum-likelihood drift of a
     random walk), with its standard error sigma / sqrt(n), sigma from the increments; it must be
-    within DRIFT_ULPS eps. Envelope: max |E/E0 - 1| <= ENVELOPE_ULPS eps sqrt(n). A drift d
-    breaks the envelope once n d > 100 eps sqrt(n), i.e. n > (100 eps / d)^2 = 1e6 at d = 0.1 eps:
-    LONG_ELASTIC_EVENTS['full'] = 1e7 catches it there by a factor 3 (the 1e8 run of before, by 10)."""
+    within DRIFT_ULPS eps. Envelope: max |E/E0 - 1| <= ENVELOPE_ULPS eps sqrt(n). The drift check
+    bounds d itself, so the run needs only drift_events_needed(sigma) events (measured sigma
+    0.046 eps: ~340 for a 4 sigma band) and enough blocks for sigma: LONG_ELASTIC_EVENTS (2e6,
+    ~240 blocks) resolves d to ~1/300 of the tolerance; the 1e7 and 1e8 runs of before add nothing."""
     n = np.asarray(n_events, dtype=float)
     x = np.asarray(dev, dtype=float)
     eps = float(np.finfo(float).eps)

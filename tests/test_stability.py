@@ -279,6 +279,24 @@ def test_long_elastic_short_version():
     assert m["drift_err_eps"] <= exact_cases.DRIFT_ULPS / 3          # the drift check is conclusive at this length
 
 
+@unit
+def test_long_elastic_length_is_derived_from_the_drift_tolerance():
+    """The drift check needs (4 sigma / tol)^2 events (sigma = 0.046 eps measured): a few hundred;
+    both levels run thousands of times that, and full is never shorter than quick."""
+    need = exact_cases.drift_events_needed(0.046)
+    assert 300 <= need <= 400
+    assert exact_cases.LONG_ELASTIC_EVENTS["full"] >= exact_cases.LONG_ELASTIC_EVENTS["quick"] >= 1000 * need
+
+
+@unit
+def test_single_sine_qin_trials_give_its_standard_error():
+    """qin_trials: relative standard deviation c / (sqrt 2 a w) per trial over sqrt(n) = QIN_REL_ERR;
+    the full level is never below quick's 20000."""
+    n = exact_cases.qin_trials(3.5)
+    assert 3.5 / math.sqrt(2) / math.sqrt(n) == pytest.approx(exact_cases.QIN_REL_ERR, rel=1e-3)
+    assert n >= 20_000
+
+
 def _energy_walk(n_blocks, step_eps, drift_eps, events_per_block=1000, seed=1):
     """E/E0 - 1 of a round-off random walk (step_eps x eps per event) with a drift per event."""
     eps = np.finfo(float).eps
@@ -346,6 +364,26 @@ def test_psi_mc_is_sized_to_its_tolerance_and_catches_a_wrong_psi():
     assert checks.status(theory_cases.psi_mc_checks([row])[0]) == "pass"
     assert checks.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.03, err, 1.0, n)])[0]) == "FAIL"
     assert checks.status(theory_cases.psi_mc_checks([("sine", 3.0, 1.0, 0.01, 1.0, 100)])[0]) == "inconclusive"
+
+
+@unit
+def test_psi_mc_strata_and_their_error():
+    """Two points in every cell of the m x m grid; on a smooth integrand the pair-difference error
+    matches the scatter of independent replicas (and is far below the iid error)."""
+    rng = np.random.default_rng(3)
+    ut, uc, m = theory_cases._stratified_uniforms(4000, rng)
+    assert ut.size == 2 * m * m >= 4000
+    cells = np.floor(ut * m).astype(int) * m + np.floor(uc * m).astype(int)
+    assert np.array_equal(np.bincount(cells, minlength=m * m), np.full(m * m, 2))
+    means, errs = [], []
+    for _ in range(40):
+        ut, uc, m = theory_cases._stratified_uniforms(2000, rng)
+        x = np.cos(2 * math.pi * ut) * np.sqrt(-np.log(1.0 - uc))
+        d = x[0::2] - x[1::2]
+        means.append(x.mean())
+        errs.append(math.sqrt(np.sum(d * d) / 4) / (m * m))
+    assert np.std(means, ddof=1) == pytest.approx(np.mean(errs), rel=0.35)
+    assert np.mean(errs) < 0.2 * x.std() / math.sqrt(x.size)
 
 
 @unit

@@ -64,7 +64,7 @@ def first_collision_latency(repeats=3):
     out = []
     for _ in range(repeats):
         t0 = _time.time()
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
         out.append(_time.time() - t0)
     return {"process_start_to_first_event_s": statistics.median(out)}
 

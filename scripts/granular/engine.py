@@ -912,7 +912,6 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
     N = I[I_N]
     M = I[I_M]
-    g = P[P_G]
     L = P[P_L]
     ep = P[P_EP]
     ew = P[P_EW]

@@ -166,7 +166,7 @@ class Diagnostics:
         if (self.z_max - self.z_min) / self.dz > 100000:
             raise ParameterError("dz", "more than 1e5 profile bins")
         if not self.hist_z_hi > self.hist_z_lo:
-            raise ParameterError("hist_z_hi", f"need hist_z_hi > hist_z_lo")
+            raise ParameterError("hist_z_hi", "need hist_z_hi > hist_z_lo")
         if self.hist_v_max <= 0:
             raise ParameterError("hist_v_max", "must be > 0")
         if not 1 <= self.hist_bins <= 100000:

@@ -586,9 +586,7 @@ def _energy(st: State) -> float:
 
 def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, trace, stop_reason, E_start,
              warm_C, xr, provenance, dt):
-    N = ph.N
     data = {}
-    coords = {}
     th, th_err, th_plateau = _theta(S)
     data["theta"] = th
     data["theta_err"] = th_err

@@ -256,7 +256,7 @@ def comparison(df, figs: dict, n_sigma=3.0, rel_tol=0.05, scenes=None) -> str:
         L += ["", f"- Paper: the velocity components are Gaussian to a very good approximation. Ours: kurtoses "
               f"{', '.join(f'{k:.2f}' for k in kurts)} against 3 (size: κ/3 − 1): "
               + (_claim(k_lv, rel_tol) if k_lv else "n/a (no sample count in the scene)"),
-              f"- Fitted widths vs the layer's temperatures (fit error only; T_i's error is smaller): "
+              "- Fitted widths vs the layer's temperatures (fit error only; T_i's error is smaller): "
               + (_claim(w_lv, rel_tol) if w_lv else "n/a"), ""]
     sub = df[df["scene"] == "fig3"] if len(df) else df
     if "fig3" in figs and len(sub):

@@ -214,7 +214,7 @@ validation:
   speed:        # the standard system: elastic periodic gas at N = 32000
     N: 32000
     phi: [0.1, 0.3]
-    n_coll: 1.0e+6
+    n_coll: 5.0e+5          # per stretch, ~1 CPU s: the median of 3 is the rate to a few %
     repeats: 3
     reference_collisions_per_s: 3.7e+5
 

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from scipy import optimize
@@ -177,7 +178,16 @@ def _solve_paper(N, r_p, L, e_p, e_w, drive, a, f, g=G_DEFAULT, psi_model="exact
     W = 4(1-e_w^2) N/(L sqrt(2 pi)). Phi(0) < 0 and Phi(theta_11) = W theta_11^{3/2} K0 psi > 0, with
     theta_11 the root of eq. (11): brentq on [0, theta_11] (e_w = 1: theta = theta_11)."""
     p = validate(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model)
-    N, r_p, L, e_p, e_w, a, f, g = (p[k] for k in ("N", "r_p", "L", "e_p", "e_w", "a", "f", "g"))
+    qin_factor(qin_model)
+    # a copy: the cached result is shared by every caller with the same inputs
+    return replace(_solve_paper_cached(*(p[k] for k in ("N", "r_p", "L", "e_p", "e_w")), drive,
+                                       p["a"], p["f"], p["g"], psi_model, qin_model))
+
+
+@lru_cache(maxsize=4096)
+def _solve_paper_cached(N, r_p, L, e_p, e_w, drive, a, f, g, psi_model, qin_model):
+    """:func:`_solve_paper` on validated inputs, once per process: theory_grid and every variant of
+    granular.corrections (each corrected solve starts from it) solve the same points again."""
     u = plate_speed(drive, a, f)
     if u == 0:
         raise TheoryError("no energy input (a = 0 or f = 0): no stationary solution with T > 0")

@@ -31,6 +31,11 @@ class TheoryError(ValueError):
 
 
 def _horner(coef, a):
+    if np.ndim(a) == 0:   # the same operations in Python floats: ~10x faster than on 0-d arrays
+        x, out = float(a), 0.0
+        for cf in coef[::-1].tolist():
+            out = out * x + cf
+        return np.float64(out)
     out = np.zeros_like(a)
     for cf in coef[::-1]:
         out = out * a + cf

@@ -56,7 +56,11 @@ def _lam(a, theta=None):
 
 def _theta_array(theta):
     th = np.asarray(theta, dtype=float)
-    if np.any(th < 0) or np.any(~np.isfinite(th)):
+    if th.ndim == 0:   # the same test without np.any (solver calls: scalars)
+        bad = not 0.0 <= float(th) < math.inf
+    else:
+        bad = np.any(th < 0) or np.any(~np.isfinite(th))
+    if bad:
         raise ValueError("theta must be finite and >= 0")
     return th
 

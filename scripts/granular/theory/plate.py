@@ -92,6 +92,11 @@ def psi_triangle_minus_one(gamma):
 def psi_triangle(gamma):
     """psi(gamma) for triangular driving, footnote [f3]; series in 1/gamma^2 for gamma >= 4."""
     g = np.asarray(gamma, dtype=float)
+    if g.ndim == 0:    # a scalar needs only its own branch
+        if not g > 0:
+            raise ValueError("gamma must be > 0")
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            return float(_psi_tri_series(g) if g >= GAMMA_SERIES_TRI else _psi_tri_closed(g))
     if np.any(~(g > 0)):
         raise ValueError("gamma must be > 0")
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):

@@ -404,6 +404,14 @@ def _eta_table(waveform, n_cheb=32, n_panels=40, order=10, M=128):
     return Y1, coefA, yB, wB, eta[n_cheb:], Ytop
 
 
+@lru_cache(maxsize=None)
+def _legendre(n):
+    """Gauss-Legendre nodes and weights on [-1, 1], computed once (read-only)."""
+    xs, ws = special.roots_legendre(n)
+    xs.flags.writeable = ws.flags.writeable = False
+    return xs, ws
+
+
 def psi_ballistic(gamma, waveform, **table):
     """psi(gamma) of the ballistic plate model for ``waveform`` ('sine' or 'triangle')."""
     g = np.atleast_1d(np.asarray(gamma, dtype=float))
@@ -413,7 +421,7 @@ def psi_ballistic(gamma, waveform, **table):
     x = 1.0 / g
     # [0, Y1] in s = sqrt(y / Y1): dy = 2 Y1 s ds; e^{-x^2 y^2} < e^{-81} beyond y = 9/x
     smax = np.sqrt(np.minimum(Y1, 9.0 / x) / Y1)
-    sl, wl = special.roots_legendre(96)
+    sl, wl = _legendre(96)
     ss = 0.5 * smax[:, None] * (sl[None, :] + 1.0)
     yy = Y1 * ss * ss
     etaA = yy * np.polynomial.chebyshev.chebval(2.0 * ss - 1.0, coefA)

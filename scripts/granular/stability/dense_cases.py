@@ -261,7 +261,9 @@ def case_weak_shaking(level):
     from ..params import Diagnostics, RunControl
     E, R = engine_modules()
     ph = _weak_physics()
-    cpu = 20.0 if level == "full" else 3.0
+    # the bed has formed (event rate ~1e8 per simulated s) after ~0.07 s simulated, ~1.3 CPU s;
+    # t_sample = 20 s would take ~2000 CPU s: 6 s (direct run 3 s, ~9 state checks) show both
+    cpu = 6.0 if level == "full" else 3.0
     ctrl = RunControl(t_warmup=0.0, t_sample=20.0, dt_sample=2e-3, seed=1, max_cpu_s=cpu, progress_s=0)
     ds, c = timed_simulate(ph, ctrl, Diagnostics(profiles=False, budget=True))
     A = ds.attrs
@@ -373,6 +375,9 @@ def case_column_1d(level):
     r = 1.18e-3
     L = 2 * r * (1 + 1e-3)
     ph = Physics(N=10, r_p=r, L=L, e_p=0.5, e_w=0.5, f=72.648, a=1e-3)
+    # full: the budget is checked between 0.1 s chunks, and the run's cost is one collapse episode
+    # (~3e7 guarded pair collisions in one chunk near 5.6 s simulated, seed 4): the run the full
+    # level exists for (a 6 s budget gives this same run: cutting it saves nothing)
     cpu_budget = 20.0 if level == "full" else 2.0
     st = R.make_state(ph, RunControl(dt_sample=1e-3, seed=4), Diagnostics(profiles=False, budget=True))
     wc = Worst()

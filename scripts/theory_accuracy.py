@@ -56,8 +56,9 @@ def main(snakemake, log):
                     for th in (1e-6, 0.1, 0.5, 0.9, 1.2, 1.5) for e in E_PS for i in (0, 1))
     names, errF, errG, times = [], [], [], []
     for name, fn in methods().items():
-        eF = max(abs(fn(th, e)[0] / ref[th, e][0] - 1) for th in THETAS for e in E_PS)
-        eG = max(abs(fn(th, e)[1] / ref[th, e][1] - 1) for th in THETAS for e in E_PS)
+        val = {k: fn(*k) for k in ref}   # (F, G) once per point: adaptive_quad_2d takes ~0.2 s a call
+        eF = max(abs(val[k][0] / ref[k][0] - 1) for k in ref)
+        eG = max(abs(val[k][1] / ref[k][1] - 1) for k in ref)
         args = [(th, 0.9) for th in THETAS]
         slow = name.startswith("adaptive_quad_2d")
         t = median_time(fn, args[::4] if slow else args, 3 if slow else repeats, min_time=0.0 if slow else 0.05)

@@ -65,21 +65,31 @@ def _theta_array(theta):
     return th
 
 
+def _parts_closed(th, a):
+    """(A, B, h) in closed form, a = 1 - theta != 0 (call under np.errstate(divide, invalid))."""
+    lam = _lam(a, th)
+    t2lam = np.where(th == 0, 0.0, th * th * lam)            # theta^2 Lam -> 0 as theta -> 0
+    tlam = np.where(th == 0, 0.0, th * lam)
+    A_c = 0.5 * (1.0 + tlam)
+    B_c = (2.0 - th - t2lam) / (8.0 * a)
+    H_c = (4.0 + 2.0 * th) * B_c - 2.0 * th * A_c
+    return A_c, B_c, H_c / a
+
+
 def _parts(theta):
     """(A, B, h) with H = (1 - theta) h; series for |1 - theta| <= 1/4, closed forms otherwise."""
     th = _theta_array(theta)
     a = 1.0 - th
     near = np.abs(a) <= _ASER
+    if th.ndim == 0:   # a scalar needs only its own branch (the solvers' calls)
+        if near:
+            return tuple(np.asarray(_horner(c, a)) for c in (_AL, _BE, _HH))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return tuple(np.asarray(v) for v in _parts_closed(th, a))
     an = np.where(near, a, 0.0)
     A_s, B_s, h_s = _horner(_AL, an), _horner(_BE, an), _horner(_HH, an)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam = _lam(np.where(near, 0.5, a), np.where(near, 0.5, th))
-        t2lam = np.where(th == 0, 0.0, th * th * lam)            # theta^2 Lam -> 0 as theta -> 0
-        tlam = np.where(th == 0, 0.0, th * lam)
-        A_c = 0.5 * (1.0 + tlam)
-        B_c = (2.0 - th - t2lam) / (8.0 * np.where(near, 1.0, a))
-        H_c = (4.0 + 2.0 * th) * B_c - 2.0 * th * A_c
-        h_c = H_c / np.where(near, 1.0, a)
+        A_c, B_c, h_c = _parts_closed(np.where(near, 0.5, th), np.where(near, 0.5, a))
     return np.where(near, A_s, A_c), np.where(near, B_s, B_c), np.where(near, h_s, h_c)
 
 

@@ -85,7 +85,7 @@ def qin_trials(c_over_aw, rel_err=QIN_REL_ERR):
     reads 5 sigma. One hit gains 2 V_b^2 + 2 V_b c; its noise is 2 V_b c, of variance 4 <V_b^2> c^2
     = 2 a^2 w^2 c^2, i.e. a relative standard deviation c / (sqrt 2 a w) per trial (2.47 at 3.5 a w,
     2.5 measured)."""
-    return int(math.ceil((c_over_aw / math.sqrt(2.0) / rel_err) ** 2))
+    return math.ceil((c_over_aw / math.sqrt(2.0) / rel_err) ** 2)
 
 
 def case_single_sine_qin(level):
@@ -273,7 +273,7 @@ DRIFT_ULPS = 0.01            # drift per event: half an ulp of one of 50 particl
 
 def drift_events_needed(step_eps, tol=DRIFT_ULPS, n_sigma=4.0):
     """Events for the drift check's standard error step / sqrt(n) to be tol / n_sigma."""
-    return int(math.ceil((n_sigma * step_eps / tol) ** 2))
+    return math.ceil((n_sigma * step_eps / tol) ** 2)
 
 
 def energy_drift_checks(n_events, dev, dev_max):

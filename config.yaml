@@ -222,7 +222,7 @@ validation:
 # cases, each with an expected behaviour; one job per case under a wall-clock guard, then
 # results/stability/summary.nc and paper_figures/STABILITY.md. Target `stability` (part of `all`).
 stability:
-  level: full               # quick (seconds per case) | full (minutes; incl. the 1e8-event elastic run)
+  level: full               # quick (seconds per case) | full (each case the budget its checks need)
   # cases: [...]            # default: every case (python scripts/stability.py list)
   # wall_s: 600.0           # wall-clock guard per case (default: the case's own)
   long: [strong_shaking_G1600]   # its 1 % gain check needs 26000 s simulated (~75 CPU s): level quick

@@ -585,3 +585,4 @@ def test_summary_and_markdown_are_generated_from_results(tmp_path):
     made_up = next(ln for ln in rows if ln.startswith("| `made_up`"))
     assert "went wrong \\| badly" in made_up and "**FAIL**" in made_up
     assert f"{2 if all(r.passed for r in recs) else 1} of 3 cases" in text
+    assert f"Generated from `{tmp_path / 'summary.nc'}`" in text       # its own source (long/summary.nc too)

@@ -10,11 +10,11 @@ def _md(s):
     return str(s).replace("|", "\\|").replace("\n", " ")
 
 
-def render_markdown(ds) -> str:
+def render_markdown(ds, source="results/stability/summary.nc") -> str:
     recs = dataset_to_records(ds)
     n_pass = sum(r.passed for r in recs)
     lines = ["# Numerical stability suite", "",
-             f"Generated from `results/stability/summary.nc` by `scripts/render_stability.py` "
+             f"Generated from `{source}` by `scripts/render_stability.py` "
              f"(git {ds.attrs.get('git_commit', '?')}, {ds.attrs.get('created', '?')}). "
              f"**{n_pass} of {len(recs)} cases show their expected behaviour.**", "",
              "Each case runs in its own process under a wall-clock guard: a hang is killed and reported, never waited "

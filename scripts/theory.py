@@ -6,6 +6,7 @@
          [--model paper|kinetic|corrected] [--corrections kinetic_flux,plate_momentum,...]
   python scripts/theory.py --list-corrections      (the corrections of --model corrected, in order)
   python scripts/theory.py grid --N 10 20 50 --r-p ... --e-p 0.9 0.95 ... --out FILE.nc
+  python scripts/theory.py scene=fig4 [configfile=...]   (rule ``theory`` by hand, scripts/_helpers.py)
 
 Bad input exits with code 2 and a message naming the parameter.
 """
@@ -127,4 +128,6 @@ def rule_main(snakemake, log):
 
 
 if __name__ == "__main__":
-    run(rule_main, "theory", cli=main)
+    # only name=value arguments: the rule through its mock (run() would take them for the CLI's)
+    by_hand = bool(sys.argv[1:]) and all("=" in a and not a.startswith("-") for a in sys.argv[1:])
+    run(rule_main, "theory", cli=None if by_hand else main)

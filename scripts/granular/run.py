@@ -541,7 +541,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_sizes), hist, t_s, cpu - cpu_warm, wall,
                   trace, stop_reason, E_start, warm_C, xr, provenance, dt)
     c_analysis = time.process_time() - c_analysis
-    ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), tau_theta_warmup_s=float(tau),
+    ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), tau_warmup_s=float(tau),
                     tau_theta_plateau=int(tau_ok), collision_interval_warmup_s=float(t_coll))
     # where the CPU time of the run went (the job's start, imports and writing: scripts/simulate.py)
     ds.attrs.update(cost_jit_cpu_s=float(c_jit), cost_setup_cpu_s=float(c_setup),

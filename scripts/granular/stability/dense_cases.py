@@ -415,7 +415,8 @@ def case_column_1d(level):
                    f"{cnt['n_plate']} plate collisions, TC guard {cnt['n_guard_tc']}; N=1: {c1n['n_wall']} wall hits "
                    f"in {t1:.2f} s (analytic {n_wall_exp})")
     rec.judge(column_1d_checks(rec.metrics),
-              f"no hang in {cpu_budget:g} CPU s; L = 2 r_p (1 + 1e-3), N = 10, e_p = e_w = 0.5, driven; N = 1 elastic")
+              f"no hang with a {cpu_budget:g} CPU s budget (checked between 0.1 s chunks); L = 2 r_p (1 + 1e-3), "
+              "N = 10, e_p = e_w = 0.5, driven; N = 1 elastic")
     rec.conservation = f"N=1: max |T_xy/T_xy0 - 1| = {short(kdev)}"
     rec.overlap = "N=10: " + wc.text() + " | N=1: " + wc1.text()
     set_guards(rec, cnt["n_guard_tc"], cnt["n_guard_stick"], cnt["n_plate_fix"])

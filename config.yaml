@@ -225,5 +225,7 @@ stability:
   level: full               # quick (seconds per case) | full (each case the budget its checks need)
   # cases: [...]            # default: every case (python scripts/stability.py list)
   # wall_s: 600.0           # wall-clock guard per case (default: the case's own)
-  long: [strong_shaking_G1600]   # its 1 % gain check needs 26000 s simulated (~75 CPU s): level quick
-                                 # in `all`, full in `snakemake -j2 stability_long` (STABILITY_LONG.md)
+  # level quick in `all`, full in `snakemake -j2 stability_long` (STABILITY_LONG.md): G1600's 1 % gain
+  # check needs 26000 s simulated (~75 CPU s); column_1d's full run holds a collapse episode of ~3e7
+  # guarded pair collisions near 5.6 s simulated (~26-31 CPU s, the suite's most expensive case)
+  long: [strong_shaking_G1600, column_1d]

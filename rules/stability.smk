@@ -117,9 +117,10 @@ rule render_stability:
 
 
 rule stability_long:
-    """Target (not in `all`): the `long` cases at the full level, paper_figures/STABILITY_LONG.md."""
+    """Target (not in `all`): the `long` cases at the full level, paper_figures/STABILITY_LONG.md
+    (and their summary: a fresh clone has the committed report, see STABILITY_OUTPUTS)."""
     input:
-        f"{FIGURES}/STABILITY_LONG.md",
+        [f"{FIGURES}/STABILITY_LONG.md", f"{RESULTS}/stability/long/summary.nc"] if STAB_LONG else [],
 
 
 use rule stability_case as stability_long_case with:

@@ -506,6 +506,9 @@ def test_workflow_plans_long_cases_only_in_stability_long(repo_copy):
     out = dry("stability")
     assert re.search(r"^stability_case\s+2$", out, re.M) and "stability_long_case" not in out
     assert re.search(r"runtime=%d\b" % (int(runner_wall("single_static_elastic", "quick") // 60) + 5), out)
+    figures = repo_copy / cfg["paths"]["figures"]          # a fresh clone holds the committed report
+    figures.mkdir(parents=True, exist_ok=True)
+    (figures / "STABILITY_LONG.md").write_text("# committed\n")
     out = dry("stability_long")
     assert re.search(r"^stability_long_case\s+1$", out, re.M) and not re.search(r"^stability_case\s", out, re.M)
     assert "stability/long/single_static_elastic.nc" in out and "STABILITY_LONG.md" in out

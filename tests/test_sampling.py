@@ -76,6 +76,11 @@ def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
     m, t_meas, _, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
     assert ok and t_meas == pytest.approx(0.01, rel=0.2)
     assert m == int(0.25 * t_meas // dt) == 2
+    # a common slow drift (tau 1e4 s, no plateau in 400 s) cancels in theta: theta's plateau is the flag
+    drift = 1.0 + 0.05 * _ar1(n, math.exp(-dt / 1e4), rng)
+    S2 = _samples(drift * (1.0 + 0.01 * fast), 2.0 * drift)
+    m3, t3, _, ok3 = run.sampling_stride(S2, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    assert ok3 and t3 == pytest.approx(0.01, rel=0.2) and m3 == 2
     only_theta = _samples(1.0 + 0.01 * slow, np.full(n, 2.0))     # a constant T_z sets no bound
     assert run.sampling_stride(only_theta, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[1] == \
         pytest.approx(0.05, rel=0.2)

@@ -302,13 +302,14 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     r = txy.mean() / tz.mean()
     taus = []
     for i, x in enumerate(((txy - r * tz) / tz.mean(), txy / txy.mean(), tz / tz.mean())):
-        err, plateau = stats.blocking_error(x)
+        err, ok = stats.blocking_error(x)
         var = float(x.var())
-        if i == 0 and not (plateau and var > 0 and math.isfinite(err)):
+        ok = ok and var > 0 and math.isfinite(err)
+        if i == 0 and not ok:
             return 1, nan, nan, False               # too short a warm-up to measure theta's tau: keep dt
-        if plateau and var > 0 and math.isfinite(err):   # a T without a plateau has the longer tau
+        if ok:                                      # a T without a plateau has the longer tau
             taus.append(max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0)
-    tau = min(taus)
+    tau, plateau = min(taus), True                  # theta's plateau (the T's only bound tau)
     want = ctrl.tau_fraction * tau
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
     if diag.profiles or diag.hist:

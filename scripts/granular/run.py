@@ -300,22 +300,25 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
     tz = S[:, engine.S_TZ]
     r = txy.mean() / tz.mean()
-    taus = []
-    for i, x in enumerate(((txy - r * tz) / tz.mean(), txy / txy.mean(), tz / tz.mean())):
-        err, ok = stats.blocking_error(x)
+
+    def tau_of(x):                                  # None: no blocking plateau (or a constant series)
+        err, plateau = stats.blocking_error(x)
         var = float(x.var())
-        ok = ok and var > 0 and math.isfinite(err)
-        if i == 0 and not ok:
-            return 1, nan, nan, False               # too short a warm-up to measure theta's tau: keep dt
-        if ok:                                      # a T without a plateau has the longer tau
-            taus.append(max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0)
-    tau, plateau = min(taus), True                  # theta's plateau (the T's only bound tau)
+        if plateau and var > 0 and math.isfinite(err):
+            return max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0
+        return None
+
+    tau_theta = tau_of((txy - r * tz) / tz.mean())
+    if tau_theta is None:
+        return 1, nan, nan, False                   # too short a warm-up to measure theta's tau: keep dt
+    # a T without a plateau has the longer tau and sets no bound
+    tau = min([tau_theta] + [t for t in (tau_of(txy / txy.mean()), tau_of(tz / tz.mean())) if t is not None])
     want = ctrl.tau_fraction * tau
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
     if diag.profiles or diag.hist:
         want = min(want, ctrl.tau_fraction * t_coll)
     want = min(want, ctrl.t_sample / SAMPLES_MIN)
-    return max(1, int(want // dt)), tau, t_coll, plateau
+    return max(1, int(want // dt)), tau, t_coll, True
 
 
 def _buffers(st: State, n: int, S, prof, hist):

@@ -615,3 +615,24 @@ def test_bench_comparison_workloads_and_table():
     md = bench_engine.markdown(res, "cmd")
     rows = [l for l in md.splitlines() if l.startswith("| ") and "workload" not in l]
     assert len(rows) == len(w) and all("| 1.500 |" in r and "| yes |" in r for r in rows)
+
+
+def test_one_particle_state_uses_the_kernels_compiled_for_many():
+    """A (1, 3) record view counts as C-contiguous; passed as is, every kernel would be compiled a
+    second time for N = 1 (~15 CPU s per fresh clone). The kernels must get the same array types
+    at N = 1 as at N = 4, and the single particle must still move exactly (free flight apex)."""
+    from numba import typeof
+    ph4 = Physics(N=4, e_p=1.0, e_w=1.0, drive="sine", f=72.648, a=1e-3)
+    ph1 = Physics(N=1, e_p=1.0, e_w=1.0, drive="static", a=0.0)
+    ctrl, diag = RunControl(dt_sample=1e-3, t_sample=1.0), Diagnostics()
+    st4, st1 = run.make_state(ph4, ctrl, diag), run.make_state(ph1, ctrl, diag)
+    assert [typeof(a) for a in st1.arrays()] == [typeof(a) for a in st4.arrays()]
+    assert [typeof(a) for a in st1.predict_args()] == [typeof(a) for a in st4.predict_args()]
+    z0, vz0 = float(st1.pos[0, 2]), float(st1.vel[0, 2])
+    run.advance_samples(st1, 50)
+    run.rebase(st1, ph1)
+    st1.synchronise()
+    t = st1.now + st1.t_offset
+    assert st1.pos.shape == (1, 3)
+    if st1.C[engine.C_PLATE] == 0:     # still in its first flight: the parabola, to round-off
+        assert st1.pos[0, 2] == pytest.approx(z0 + vz0 * t - 0.5 * ph1.g * t * t, rel=1e-12, abs=1e-15)

@@ -58,17 +58,29 @@ class State:
     acc: np.ndarray = field(default_factory=lambda: np.zeros(engine.NA))    # engine.A_* (run_events' acc)
     t_offset: float = 0.0       # simulated time removed by rebasing
 
+    kv: dict = field(default_factory=dict)   # the per-particle views the kernels get (see make_state)
+
+    def _k(self, name):
+        return self.kv.get(name, getattr(self, name))
+
     def arrays(self):
-        return (self.pos, self.vel, self.tp, self.tlast, self.ncoll, self.ev_t, self.coll_t,
-                self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
-                self.cell_next, self.cell_prev, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C,
-                *self.scratch)
+        k = self._k
+        return (k("pos"), k("vel"), k("tp"), k("tlast"), k("ncoll"), self.ev_t, self.coll_t,
+                self.cross_t, self.cross_face, self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t,
+                k("cell_of"), self.cell_head, k("cell_next"), k("cell_prev"), self.cell_occ, k("plate_t"),
+                k("plate_n"), self.P, self.I, self.C, *self.scratch)
 
     def predict_args(self):
         """The arguments of engine.predict_all after its time."""
-        return (self.pos, self.vel, self.tp, self.ncoll, self.ev_t, self.coll_t, self.cross_t, self.cross_face,
-                self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, self.cell_of, self.cell_head,
-                self.cell_next, self.cell_occ, self.plate_t, self.plate_n, self.P, self.I, self.C, *self.scratch)
+        k = self._k
+        return (k("pos"), k("vel"), k("tp"), k("ncoll"), self.ev_t, self.coll_t, self.cross_t, self.cross_face,
+                self.ev_type, self.ev_partner, self.ev_pcount, self.tree, self.tree_t, k("cell_of"), self.cell_head,
+                k("cell_next"), self.cell_occ, k("plate_t"), k("plate_n"), self.P, self.I, self.C, *self.scratch)
+
+    def synchronise(self, t=None):
+        """Move every particle to time t (default: now), so that pos and vel are current."""
+        k = self._k
+        engine.synchronise(self.now if t is None else t, k("pos"), k("vel"), k("tp"), self.N, self.P)
 
     @property
     def N(self):
@@ -236,9 +248,16 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
                cell_occ=np.zeros(ncell // 64 + 1, dtype=np.uint64),
                plate_t=rec["plate_t"][:N], plate_n=rec["plate_n"][:N],
                P=P, I=I, C=np.zeros(engine.NC, dtype=np.int64))
+    if N == 1:
+        # a (1, 3) or (1,) view counts as C-contiguous, which would make Numba compile every kernel
+        # a second time (~15 s) for N = 1; two-record views keep the strided layout (the second
+        # record, the sampler's slot, is never read as a particle: loops stop at I[I_N])
+        st.kv = {f: rec[f][:2] for f in ("pos", "vel", "tp", "tlast", "ncoll", "cell_of", "cell_next",
+                                         "cell_prev", "plate_t", "plate_n")}
+    k = st._k
     for i in range(N):
         c = engine.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)
-        engine.cell_insert(i, c, st.cell_of, st.cell_head, st.cell_next, st.cell_prev, st.cell_occ)
+        engine.cell_insert(i, c, k("cell_of"), st.cell_head, k("cell_next"), k("cell_prev"), st.cell_occ)
     st.ev_t[N] = P[engine.P_T0S] + I[engine.I_KS] * P[engine.P_DT]
     engine.predict_all(0.0, *st.predict_args())
     return st
@@ -253,7 +272,8 @@ def rebase(st: State, ph: Physics):
     else:
         shift = math.floor(t)
     if shift > 0:
-        engine.rebase(shift, st.tp, st.tlast, st.ev_t, st.coll_t, st.cross_t, st.plate_t, st.tree_t, st.P)
+        k = st._k
+        engine.rebase(shift, k("tp"), k("tlast"), st.ev_t, st.coll_t, st.cross_t, k("plate_t"), st.tree_t, st.P)
         st.t_offset += shift
 
 
@@ -582,8 +602,7 @@ def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist
 
 def _energy(st: State) -> float:
     """Total kinetic + potential energy now (all particles moved to the current time)."""
-    t = st.now
-    engine.synchronise(t, st.pos, st.vel, st.tp, st.N, st.P)
+    st.synchronise()
     g = st.P[engine.P_G]
     return float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
 

@@ -50,7 +50,7 @@ def state_check(st, ph) -> dict:
     distance of a centre to a side wall minus r_p, relative to r_p), min_plate (min height of a
     centre above r_p + plate [m]) and finite (all positions and velocities finite)."""
     engine, _ = engine_modules()
-    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    st.synchronise()
     p = st.pos
     r, L = ph.r_p, ph.L
     out = {"finite": bool(np.isfinite(st.pos).all() and np.isfinite(st.vel).all())}

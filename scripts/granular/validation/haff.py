@@ -64,7 +64,7 @@ def haff_run(e_p, N=2000, phi=0.05, T_end=0.2, n_samples=200, warmup_per_particl
     omega0 = float(enskog_rate(phi))
     st = run.make_state(ph_el, RunControl(dt_sample=1.0 / omega0, seed=seed, T0=1.0, t_c=0.0), NO_DIAG, T0=1.0)
     run.advance_samples(st, max(1, int(round(warmup_per_particle))))      # equilibrium structure
-    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    st.synchronise()
     pos = np.mod(st.pos.copy(), ph_el.L)
     vel = st.vel.copy()
     vel *= math.sqrt(3.0 * N / (vel ** 2).sum())     # T0 = 1 exactly (round-off only)
@@ -82,7 +82,7 @@ def haff_run(e_p, N=2000, phi=0.05, T_end=0.2, n_samples=200, warmup_per_particl
         S, _, _, _ = run.advance_samples(st, n)
         S_parts.append(S.copy())
         done += n
-        engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+        st.synchronise()
         flow_t.append(done * dt)
         flow.append(flow_energy_ratio(st.pos, st.vel, ph.L, flow_cells))
     S = np.concatenate(S_parts)

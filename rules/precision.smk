@@ -20,6 +20,7 @@ rule theory_accuracy:
         logs("theory_accuracy"),
     benchmark:
         benchmarks("theory_accuracy")
+    priority: 50  # needs no engine (see rule theory)
     threads: 1
     resources:
         mem_mb=1000,

@@ -43,6 +43,7 @@ rule theory:
         logs(f"theory/{{scene}}"),
     benchmark:
         benchmarks(f"theory/{{scene}}")
+    priority: 50  # needs no engine: fills the second core while numba_cache compiles
     threads: 1
     resources:
         mem_mb=1000,

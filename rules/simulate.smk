@@ -16,6 +16,7 @@ rule numba_cache:
         logs("numba_cache"),
     benchmark:
         benchmarks("numba_cache")
+    priority: 100  # first: the one compile in a fresh clone, while the other core runs theory
     threads: 1
     resources:
         mem_mb=1000,

@@ -19,8 +19,9 @@ from granular.stability import report, runner  # noqa: F401
 
 
 def run_one(case, level, wall_s, out, log=print):
-    from granular.run import warm_jit
-    warm_jit()                       # compile/load before forking, so the guard times the case only
+    if runner.CASES[case]["group"] == "engine":   # theory and input cases never run the engine
+        from granular.run import warm_jit
+        warm_jit()                   # compile/load before forking, so the guard times the case only
     log(f"stability case {case} (level {level}, wall-clock guard {wall_s:g} s)")
     rec = runner.run_case(case, level, wall_s=wall_s, log=log)
     log(f"{'PASS' if rec.passed else 'FAIL'} in {rec.wall_s:.1f} s: {rec.outcome}")

@@ -149,6 +149,10 @@ class _Waveform:
     def v(self, t):
         raise NotImplementedError
 
+    def zv(self, t):
+        """(z(t), v(t))."""
+        return self.z(t), self.v(t)
+
     def seg(self, t):
         """Label of the smooth piece of the motion at time t (kinks separate pieces)."""
         return np.zeros(np.shape(t), dtype=np.int64)
@@ -184,61 +188,101 @@ class _Sine(_Waveform):
     name, u, U, special = "sine", math.pi * math.sqrt(2.0), 2 * math.pi, (0.0, 0.25, 0.5, 0.75)
 
     def z(self, t):
-        return np.sin(2 * np.pi * t)
+        return np.sin(_TWO_PI * t)
 
     def v(self, t):
-        return 2 * np.pi * np.cos(2 * np.pi * t)
+        return _TWO_PI * np.cos(_TWO_PI * t)
+
+    def zv(self, t):
+        a = _TWO_PI * t       # the argument formed once (same values as z and v form it)
+        return np.sin(a), _TWO_PI * np.cos(a)
 
     def crit(self, t0, w):
         t0 = np.asarray(t0, dtype=float)
         w = np.broadcast_to(np.asarray(w, dtype=float), t0.shape)
-        r = w / (2 * np.pi)
-        inside = np.abs(r) < 1
-        ph = np.arccos(np.clip(r, -1, 1)) / (2 * np.pi)
-        k = np.floor(t0)[:, None] + np.array([0.0, 1.0, 2.0])[None, :]
-        cand = np.concatenate([k + ph[:, None], k - ph[:, None]], axis=1)
-        ok = inside[:, None] & (cand > t0[:, None]) & (cand < t0[:, None] + 1.0)
+        r = w / _TWO_PI
+        inside = np.abs(r) < _ONE
+        ph = np.arccos(np.clip(r, -_ONE, _ONE)) / _TWO_PI
+        # k +- ph for k = floor(t0) + (0, 1, 2), without floor(t0) - ph (<= t0) and floor(t0) + 2 + ph
+        # (>= t0 + 1), which never lie inside; the rest is in increasing order (ph <= 1/2)
+        f = np.floor(t0)[:, None]
+        ph, f1 = ph[:, None], f + _ONE
+        cand = np.concatenate([f + ph, f1 - ph, f1 + ph, (f + _TWO) - ph], axis=1)
+        ok = inside[:, None] & (cand > t0[:, None]) & (cand < t0[:, None] + _ONE)
         return np.where(ok, cand, np.nan)
 
 
 WAVEFORMS = {"triangle": _Triangle(), "sine": _Sine()}
+# the Newton loop's constants as numpy scalars (same values; a Python float costs a conversion per use)
+_TWO_PI, _HALF, _ONE, _TWO, _ZERO, _TOL_T = (np.float64(v) for v in (2 * np.pi, 0.5, 1.0, 2.0, 0.0, 4e-16))
 
 
-def _next_hit(wf, ts, zs, w):
-    """First t in (ts, ts + 1] where the line z = zs + w (t - ts) meets the plate (nan: escapes).
-
-    After a reflection the particle rises faster than the plate; if it is not caught within one
-    period it never is, since line - plate grows by w > 0 per period (w <= 0: always caught)."""
+def _bracket(wf, ts, zs, w):
+    """(has, lo, hi, d_hi, z_hi) for the first hit in (ts, ts + 1] of the line z = zs + w (t - ts):
+    has: it is caught; then line - plate is monotone on [lo, hi], > 0 at lo, d_hi <= 0 at hi."""
     cr = wf.crit(ts, w)
-    pts = np.sort(np.concatenate([cr, (ts + 1.0)[:, None]], axis=1), axis=1)  # nan sorts last
-    d = zs[:, None] + w[:, None] * (pts - ts[:, None]) - wf.z(pts)
+    t1 = ts + _ONE
+    pts = np.sort(np.concatenate([cr, t1[:, None]], axis=1), axis=1)  # nan sorts last
+    pts = pts[:, :int(np.count_nonzero(np.isfinite(pts), axis=1).max(initial=1))]   # all-nan columns: no use
+    zp = wf.z(pts)
+    d = zs[:, None] + w[:, None] * (pts - ts[:, None]) - zp
     neg = (d <= 0) & np.isfinite(pts)
     # the first breakpoint after a reflection is a maximum of d (d grows right after the hit); a
     # value <= 0 there is round-off of a breakpoint very close to ts, never a crossing
-    neg[:, 0] &= ~(pts[:, 0] < ts + 1.0)
+    neg[:, 0] &= ~(pts[:, 0] < t1)
     has = neg.any(axis=1)
     j = np.argmax(neg, axis=1)
-    n = len(ts)
-    hi = pts[np.arange(n), j]
-    lo = np.where(j > 0, pts[np.arange(n), np.maximum(j - 1, 0)], ts)
-    hi, lo = np.where(has, hi, ts + 1.0), np.where(has, lo, ts)
-    # safeguarded Newton on the monotone bracket: d(lo) > 0 >= d(hi)
-    x = hi.copy()
-    dx = zs + w * (x - ts) - wf.z(x)
-    live = has & (hi - lo > 0) & (dx != 0)
-    for _ in range(200):
-        if not live.any():
-            break
+    rows = np.arange(len(ts))
+    hi = pts[rows, j]
+    lo = np.where(j > 0, pts[rows, np.maximum(j - 1, 0)], ts)
+    return has, np.where(has, lo, ts), np.where(has, hi, t1), d[rows, j], zp[rows, j]
+
+
+def _next_hit(wf, ts, zs, w, locate=True):
+    """First t in (ts, ts + 1] where the line z = zs + w (t - ts) meets the plate (nan: escapes).
+    locate=False: only whether it is caught (the right end of the bracket of the hit, not the hit).
+
+    After a reflection the particle rises faster than the plate; if it is not caught within one
+    period it never is, since line - plate grows by w > 0 per period (w <= 0: always caught)."""
+    return _hit(wf, ts, zs, w, locate)[0]
+
+
+def _hit(wf, ts, zs, w, locate=True):
+    """(t, z(t)) of :func:`_next_hit` (z as wf.z gives it, formed on the way)."""
+    has, lo, hi, dx, x = _bracket(wf, ts, zs, w)
+    if not locate:
+        return np.where(has, hi, np.nan), x
+    # safeguarded Newton from hi, iterated on the still unconverged entries only (per-entry
+    # arithmetic as in a masked loop over all; fewer numpy calls on fewer entries)
+    x, zx = hi.copy(), x
+    li = np.flatnonzero(has & (hi - lo > 0) & (dx != 0))
+    if li.size:
+        X, D, L, R, T, Z, W = x[li], dx[li], lo[li], hi[li], ts[li], zs[li], w[li]
+        V = wf.v(X)
+        tol = 1e-15 * (1.0 + np.abs(W))
+        nonneg = ts.min() >= 0          # then R >= ts >= 0: |R| = R
         with np.errstate(divide="ignore", invalid="ignore"):
-            xn = x - dx / np.where(live, w - wf.v(x), 1.0)
-        xn = np.where((xn > lo) & (xn < hi) & np.isfinite(xn), xn, 0.5 * (lo + hi))
-        dn = zs + w * (xn - ts) - wf.z(xn)
-        pos = dn > 0
-        lo = np.where(live & pos, xn, lo)
-        hi = np.where(live & ~pos, xn, hi)
-        x, dx = np.where(live, xn, x), np.where(live, dn, dx)
-        live &= (hi - lo > 4e-16 * (1.0 + np.abs(hi))) & (np.abs(dx) > 1e-15 * (1.0 + np.abs(w)))
-    return np.where(has, x, np.nan)
+            for _ in range(200):   # (L, R, X are this loop's own arrays: updated in place)
+                X = X - D / (W - V)
+                # bisect where the step leaves (L, R); a non-finite step fails X > L or X < R
+                np.putmask(X, ~((X > L) & (X < R)), _HALF * (L + R))
+                zX, V = wf.zv(X)
+                D = Z + W * (X - T) - zX
+                pos = D > _ZERO
+                np.putmask(L, pos, X)
+                np.putmask(R, ~pos, X)
+                keep = (R - L > _TOL_T * (_ONE + (R if nonneg else np.abs(R)))) & (np.abs(D) > tol)
+                nk = np.count_nonzero(keep)
+                if nk < keep.size:
+                    x[li], zx[li] = X, zX
+                    if not nk:
+                        break
+                    li = li[keep]
+                    X, D, L, R, T, Z, W, V, tol = (X[keep], D[keep], L[keep], R[keep], T[keep], Z[keep], W[keep],
+                                                   V[keep], tol[keep])
+            else:
+                x[li], zx[li] = X, zX
+    return np.where(has, x, np.nan), zx
 
 
 _MAX_HITS = 120      # beyond: the particle rides the plate (relative speed -> 0) and leaves at max|V_b|
@@ -265,26 +309,32 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
     db = zh[:, None] + c[:, None] * (th[:, None] - cb) - wf.z(cb)
     valid &= ~np.any(np.isfinite(cb) & (db <= 0) & (cb < th[:, None]), axis=1)
     w = 2.0 * vh + c
-    t, z = th.copy(), zh.copy()
     nh = np.ones(n, dtype=np.int64)
     sig = wf.seg(th).astype(np.int64)
-    active = valid & (w < wf.U)
+    # the state of the particles still caught, compressed (same per-particle arithmetic as a masked loop)
+    idx = np.flatnonzero(valid & (w < wf.U))
+    t, z, wc = th[idx], zh[idx], w[idx]
+    # in sig-only runs the last hit's time matters only through seg: no root needed if seg is constant
+    last = max_hits - 1 if max_hits <= _SIG_HITS and type(wf).seg is _Waveform.seg else -1
     for k in range(1, max_hits):
-        if not active.any():
+        if not idx.size:
             break
-        idx = np.nonzero(active)[0]
-        tn = _next_hit(wf, t[idx], z[idx], w[idx])
+        tn, zn = _hit(wf, t, z, wc, locate=k != last)
         hit = np.isfinite(tn)
-        ih = idx[hit]
-        t[ih] = tn[hit]
-        z[ih] = wf.z(t[ih])
-        w[ih] = 2.0 * wf.v(t[ih]) - w[ih]
-        nh[ih] += 1
+        if not hit.all():
+            idx, tn, zn, wc = idx[hit], tn[hit], zn[hit], wc[hit]
+        t, z = tn, zn
+        wc = _TWO * wf.v(tn) - wc
+        w[idx] = wc
+        nh[idx] += 1
         if k < _SIG_HITS:
-            sig[ih] += wf.seg(t[ih]) << k
-        active[:] = False
-        active[ih] = w[ih] < wf.U
-    w = np.where(active, wf.U, w)   # riding limit
+            sig[idx] += wf.seg(tn) << k
+        go = wc < wf.U
+        if not go.all():
+            idx, t, z, wc = idx[go], t[go], z[go], wc[go]
+    ride = np.zeros(n, dtype=bool)
+    ride[idx] = True
+    w = np.where(ride, wf.U, w)   # riding limit
     sig = np.where(valid, np.minimum(nh, _SIG_HITS) * (1 << _SIG_HITS) + sig, -1)
     return valid, np.where(valid, weight, 0.0), 0.5 * (w * w - c * c), sig
 
@@ -292,6 +342,66 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
 def _signature(wf, c, th):
     """sig of :func:`_trajectories` alone: hits beyond the _SIG_HITS-th do not change it."""
     return _trajectories(wf, c, th, max_hits=_SIG_HITS)[3]
+
+
+_BISECT_STEPS = 56     # grid cells are at most 1/M wide: 2^-56 / M is below one ulp
+_BISECT_ROUNDS = 64    # changes of the collision sequence looked for per grid cell
+_TREE_BUDGET = 2048    # signature evaluations per bisection call (speed only: results do not depend on it)
+
+
+def _breakpoints(wf, cs, ic, lo, hi, s_lo, s_hi, budget=None):
+    """Phases where _signature changes, between lo and hi of grid cells (speed cs[ic]) whose end
+    signatures s_lo != s_hi: (index into cs, phase) of each change found.
+
+    Plain bisection to machine precision, kept to the sig(lo) == s_lo test, then again right of the
+    change found while its sig differs from s_hi (islands), up to _BISECT_ROUNDS changes a cell.
+    Its result is reproduced exactly but with fewer, larger calls: each call evaluates the whole
+    tree of the next k midpoints (formed as bisection forms them) and replays k steps on it; a
+    bracket with no float inside stops (further steps would not move it), a new round starts at
+    once, and k grows as fewer brackets remain."""
+    budget = budget or _TREE_BUDGET
+    cell_hi, right_sig = hi.copy(), s_hi.copy()
+    rem = np.full(ic.size, _BISECT_STEPS)
+    rounds = np.ones(ic.size, dtype=np.int64)
+    br_c, br_t = [], []
+    while ic.size:
+        n = ic.size
+        # k levels a call, k / (budget + n (2^k - 1)) largest: a call's fixed cost is that of about
+        # `budget` evaluations (numpy's per-call overhead in the Newton loops)
+        k = max(range(1, int(rem.max()) + 1), key=lambda k: k / (budget + n * (2.0 ** k - 1)))
+        B = np.stack([lo, hi], axis=1)
+        for _ in range(k):
+            nb = np.empty((n, 2 * B.shape[1] - 1))
+            nb[:, 0::2], nb[:, 1::2] = B, 0.5 * (B[:, :-1] + B[:, 1:])
+            B = nb
+        S = np.empty(B.shape, dtype=np.int64)
+        S[:, 0], S[:, -1] = s_lo, s_hi
+        S[:, 1:-1] = _signature(wf, np.repeat(cs[ic], B.shape[1] - 2), B[:, 1:-1].ravel()).reshape(n, -1)
+        rows = np.arange(n)
+        a, b = np.zeros(n, dtype=np.int64), np.full(n, B.shape[1] - 1)
+        for step in range(k):
+            m = (a + b) // 2
+            same = S[rows, m] == s_lo
+            go = step < rem
+            a, b = np.where(go & same, m, a), np.where(go & ~same, m, b)
+        lo, hi, s_hi = B[rows, a], B[rows, b], S[rows, b]
+        rem -= k
+        mid = 0.5 * (lo + hi)
+        done = (rem <= 0) | (mid == lo) | (mid == hi)
+        if not done.any():
+            continue
+        br_c.append(ic[done])
+        br_t.append(hi[done])
+        more = done & (s_hi != right_sig) & (rounds < _BISECT_ROUNDS)   # a further change right of hi
+        lo, s_lo = np.where(more, hi, lo), np.where(more, s_hi, s_lo)
+        hi, s_hi = np.where(more, cell_hi, hi), np.where(more, right_sig, s_hi)
+        rem, rounds = np.where(more, _BISECT_STEPS, rem), rounds + more
+        keep = ~done | more
+        ic, lo, hi, s_lo, s_hi, cell_hi, right_sig, rem, rounds = (
+            v[keep] for v in (ic, lo, hi, s_lo, s_hi, cell_hi, right_sig, rem, rounds))
+    if not br_c:
+        return np.zeros(0, dtype=int), np.zeros(0)
+    return np.concatenate(br_c), np.concatenate(br_t)
 
 
 def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
@@ -322,23 +432,7 @@ def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
     sig = _signature(wf, np.repeat(cs, ng), np.tile(grid, nc)).reshape(nc, ng)
     chg = sig[:, :-1] != sig[:, 1:]
     ic, jc = np.nonzero(chg)
-    lo, hi, cell_hi, right_sig = grid[jc], grid[jc + 1], grid[jc + 1], sig[ic, jc + 1]
-    cc = cs[ic]
-    br_c, br_t = [], []
-    for _ in range(64):
-        if not lo.size:
-            break
-        s_lo = _signature(wf, cc, lo)
-        for _ in range(56):   # grid cells are at most 1/M wide: 2^-56 / M is below one ulp
-            mid = 0.5 * (lo + hi)
-            same = _signature(wf, cc, mid) == s_lo
-            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-        br_c.append(ic)
-        br_t.append(hi)
-        more = _signature(wf, cc, hi) != right_sig   # a further change right of this one
-        lo, hi, cell_hi, right_sig, cc, ic = hi[more], cell_hi[more], cell_hi[more], right_sig[more], cc[more], ic[more]
-    br_c = np.concatenate(br_c) if br_c else np.zeros(0, dtype=int)
-    br_t = np.concatenate(br_t) if br_t else np.zeros(0)
+    br_c, br_t = _breakpoints(wf, cs, ic, grid[jc], grid[jc + 1], sig[ic, jc], sig[ic, jc + 1])
     sl, wl = special.roots_legendre(order)
     s01 = 0.5 * (sl + 1.0)
     tau = 0.5 * (1.0 - np.cos(np.pi * s01))

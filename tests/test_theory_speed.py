@@ -199,8 +199,8 @@ def _ref_flux_integrals(c, waveform, M=256, order=24):
     mom = cn + np.sqrt(np.maximum(cn * cn + 2.0 * gain, 0.0))
     nh = np.maximum(sg.reshape(nodes.shape) >> plate._SIG_HITS, 0)
     out = [np.zeros(nc) for _ in range(4)]
-    for o, f in zip(out, (weight * gain, weight, weight * mom, weight * nh)):
-        np.add.at(o, pc, np.sum(wts * f, axis=1))
+    for o, f in zip(out, (wts * weight * gain, wts * weight, wts * weight * mom, wts * weight * nh)):
+        np.add.at(o, pc, np.sum(f, axis=1))
     return tuple(out)
 
 

@@ -207,7 +207,8 @@ def _ref_flux_integrals(c, waveform, M=256, order=24):
 def _assert_same_integrals(new, ref):
     for name, a, b in zip("IJPH", new, ref):
         err = np.abs(a - b)
-        assert np.all((err <= 1e-13 * np.abs(b)) | (err <= 1e-15)), (name, float(np.max(err / np.maximum(np.abs(b), 1e-300))))
+        rel = float(np.max(err / np.maximum(np.abs(b), 1e-300)))
+        assert np.all((err <= 1e-13 * np.abs(b)) | (err <= 1e-15)), (name, rel)
 
 
 def _table_speeds():
@@ -242,8 +243,10 @@ def test_next_hit_matches_the_masked_newton_loop(waveform):
 @pytest.mark.parametrize("waveform", ["sine", "triangle"])
 def test_flux_integrals_match_plain_bisection_at_a_few_speeds(waveform):
     wf = plate.WAVEFORMS[waveform]
-    c = np.geomspace(1e-3, 10.0, 60)[[0, 15, 30, 46, 50, 57]] * wf.u   # 0, 15, 46 (sine), 50 (triangle): several changes a cell
-    _assert_same_integrals(plate.plate_flux_integrals(c, waveform, M=64, extra=True), _ref_flux_integrals(c, waveform, M=64))
+    # at 0, 15, 46 (sine) and 50 (triangle) some grid cells hold several changes (islands)
+    c = np.geomspace(1e-3, 10.0, 60)[[0, 15, 30, 46, 50, 57]] * wf.u
+    _assert_same_integrals(plate.plate_flux_integrals(c, waveform, M=64, extra=True),
+                           _ref_flux_integrals(c, waveform, M=64))
 
 
 @pytest.mark.slow

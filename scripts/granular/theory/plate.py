@@ -199,10 +199,10 @@ class _Sine(_Waveform):
 
     def crit(self, t0, w):
         t0 = np.asarray(t0, dtype=float)
-        w = np.broadcast_to(np.asarray(w, dtype=float), t0.shape)
-        r = w / _TWO_PI
+        w = np.asarray(w, dtype=float)
+        r = (w if w.shape == t0.shape else np.broadcast_to(w, t0.shape)) / _TWO_PI
         inside = np.abs(r) < _ONE
-        ph = np.arccos(np.clip(r, -_ONE, _ONE)) / _TWO_PI
+        ph = np.arccos(np.minimum(np.maximum(r, -_ONE), _ONE)) / _TWO_PI   # (= np.clip, cheaper)
         # k +- ph for k = floor(t0) + (0, 1, 2), without floor(t0) - ph (<= t0) and floor(t0) + 2 + ph
         # (>= t0 + 1), which never lie inside; the rest is in increasing order (ph <= 1/2)
         f = np.floor(t0)[:, None]
@@ -217,25 +217,36 @@ WAVEFORMS = {"triangle": _Triangle(), "sine": _Sine()}
 _TWO_PI, _HALF, _ONE, _TWO, _ZERO, _TOL_T = (np.float64(v) for v in (2 * np.pi, 0.5, 1.0, 2.0, 0.0, 4e-16))
 
 
+def _any_row(a):
+    """a.any(axis=1) for a narrow boolean (n, m): OR of its columns (numpy reduces short rows slowly)."""
+    out = a[:, 0].copy()
+    for k in range(1, a.shape[1]):
+        out |= a[:, k]
+    return out
+
+
 def _bracket(wf, ts, zs, w):
     """(has, lo, hi, d_hi, z_hi) for the first hit in (ts, ts + 1] of the line z = zs + w (t - ts):
     has: it is caught; then line - plate is monotone on [lo, hi], > 0 at lo, d_hi <= 0 at hi."""
     cr = wf.crit(ts, w)
     t1 = ts + _ONE
     pts = np.sort(np.concatenate([cr, t1[:, None]], axis=1), axis=1)  # nan sorts last
-    pts = pts[:, :int(np.count_nonzero(np.isfinite(pts), axis=1).max(initial=1))]   # all-nan columns: no use
+    m = pts.shape[1]
+    while m > 1 and np.isnan(pts[:, m - 1]).all():   # all-nan columns: no use
+        m -= 1
+    pts = np.ascontiguousarray(pts[:, :m])
     zp = wf.z(pts)
     d = zs[:, None] + w[:, None] * (pts - ts[:, None]) - zp
     neg = (d <= 0) & np.isfinite(pts)
     # the first breakpoint after a reflection is a maximum of d (d grows right after the hit); a
     # value <= 0 there is round-off of a breakpoint very close to ts, never a crossing
     neg[:, 0] &= ~(pts[:, 0] < t1)
-    has = neg.any(axis=1)
+    has = _any_row(neg)
     j = np.argmax(neg, axis=1)
-    rows = np.arange(len(ts))
-    hi = pts[rows, j]
-    lo = np.where(j > 0, pts[rows, np.maximum(j - 1, 0)], ts)
-    return has, np.where(has, lo, ts), np.where(has, hi, t1), d[rows, j], zp[rows, j]
+    at = np.arange(len(ts)) * m + j      # flat index of (row, j)
+    hi = np.take(pts, at)
+    lo = np.where(j > 0, np.take(pts, at - 1), ts)
+    return has, np.where(has, lo, ts), np.where(has, hi, t1), np.take(d, at), np.take(zp, at)
 
 
 def _next_hit(wf, ts, zs, w, locate=True):
@@ -264,8 +275,10 @@ def _hit(wf, ts, zs, w, locate=True):
         with np.errstate(divide="ignore", invalid="ignore"):
             for _ in range(200):   # (L, R, X are this loop's own arrays: updated in place)
                 X = X - D / (W - V)
-                # bisect where the step leaves (L, R); a non-finite step fails X > L or X < R
-                np.putmask(X, ~((X > L) & (X < R)), _HALF * (L + R))
+                # bisect where the step leaves (L, R) (D != 0 here, so X is never nan; +-inf is outside)
+                bad = (X <= L) | (X >= R)
+                if np.count_nonzero(bad):   # mostly the first step only (from a tangency, W = V)
+                    np.putmask(X, bad, _HALF * (L + R))
                 zX, V = wf.zv(X)
                 D = Z + W * (X - T) - zX
                 pos = D > _ZERO
@@ -277,9 +290,10 @@ def _hit(wf, ts, zs, w, locate=True):
                     x[li], zx[li] = X, zX
                     if not nk:
                         break
-                    li = li[keep]
-                    X, D, L, R, T, Z, W, V, tol = (X[keep], D[keep], L[keep], R[keep], T[keep], Z[keep], W[keep],
-                                                   V[keep], tol[keep])
+                    sel = keep.nonzero()[0]   # (one nonzero and ten integer gathers: cheaper than ten boolean ones)
+                    li = li[sel]
+                    X, D, L, R, T, Z, W, V, tol = (X[sel], D[sel], L[sel], R[sel], T[sel], Z[sel], W[sel],
+                                                   V[sel], tol[sel])
             else:
                 x[li], zx[li] = X, zX
     return np.where(has, x, np.nan), zx
@@ -307,7 +321,7 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
     valid = weight > 0
     cb = wf.crit(th - 1.0, -c)
     db = zh[:, None] + c[:, None] * (th[:, None] - cb) - wf.z(cb)
-    valid &= ~np.any(np.isfinite(cb) & (db <= 0) & (cb < th[:, None]), axis=1)
+    valid &= ~_any_row(np.isfinite(cb) & (db <= 0) & (cb < th[:, None]))
     w = 2.0 * vh + c
     nh = np.ones(n, dtype=np.int64)
     sig = wf.seg(th).astype(np.int64)
@@ -321,7 +335,7 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
             break
         tn, zn = _hit(wf, t, z, wc, locate=k != last)
         hit = np.isfinite(tn)
-        if not hit.all():
+        if np.count_nonzero(hit) < hit.size:
             idx, tn, zn, wc = idx[hit], tn[hit], zn[hit], wc[hit]
         t, z = tn, zn
         wc = _TWO * wf.v(tn) - wc
@@ -330,7 +344,7 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
         if k < _SIG_HITS:
             sig[idx] += wf.seg(tn) << k
         go = wc < wf.U
-        if not go.all():
+        if np.count_nonzero(go) < go.size:
             idx, t, z, wc = idx[go], t[go], z[go], wc[go]
     ride = np.zeros(n, dtype=bool)
     ride[idx] = True

@@ -50,7 +50,8 @@ defaults:
     dt_sample: 2.0e-3        # the finest interval; tau_fraction picks the interval a run needs
     tau_fraction: 0.25       # sample every 1/4 of the shortest of theta's, T_xy's and T_z's
                              # correlation times (0.5 % more variance)
-    target_rel_err: 0.002
+    target_rel_err: 0.00195   # a run stops at its first error estimate below this: below 2e-3, the
+                             # release's (6c63be2) target, whose runs stopped at 1.96e-3 to 2.00e-3
     min_t_sample: 60.0
     max_cpu_s: 120.0
     t_c: 1.0e-7
@@ -87,9 +88,9 @@ scenes:
       N: [20, 50]
     match_frequency: {ref_e_p: 0.9, ref_f: 72.648, digits: 5}
     diagnostics: {budget: true}
-    # N = 20 never reaches the target: 3600 s keeps every theta error at or below the release's
-    # (6c63be2: 3000 s with 5x finer sampling; two N = 20 errors came out 2 % and 6 % larger)
-    control: {t_sample: 3600.0}
+    # N = 20 never reaches the target. 3600 s left one theta error 5 % above the release's
+    # (6c63be2, 3000 s; e_p = 0.97: 5.44e-3 against 5.19e-3); error ~ t^-1/2, so 4200 s
+    control: {t_sample: 4200.0}
     theory:
       e_p: {linspace: [0.4, 1.0, 61]}
 
@@ -108,9 +109,10 @@ scenes:
     grid:
       N: [5, 10, 20, 35, 50, 70, 100, 140, 200]
     diagnostics: {budget: true, profiles: true}   # n(z): the Enskog contact values of the corrected model
-    # N <= 70 never reach the target: 3600 s keeps their theta errors at or below the release's
-    # (6c63be2, 3000 s: N = 50 came out 3.99e-3 against 3.75e-3 with the coarser sampling)
-    control: {t_sample: 3600.0}
+    # N <= 70 never reach the target. At 3600 s, N = 10's theta error was 15 % above the release's
+    # single seed (3.08e-2 against 2.68e-2; over 16 seeds 3.05e-2 against the release's 3.06e-2):
+    # (3.08 / 2.68)^2 x 3600 s = 4750 s, and 5400 s for the scatter of a single estimate
+    control: {t_sample: 5400.0}
     theory:
       N: {logspace: [2, 400, 80]}
 

@@ -329,7 +329,8 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
     idx = np.flatnonzero(valid & (w < wf.U))
     t, z, wc = th[idx], zh[idx], w[idx]
     # in sig-only runs the last hit's time matters only through seg: no root needed if seg is constant
-    last = max_hits - 1 if max_hits <= _SIG_HITS and type(wf).seg is _Waveform.seg else -1
+    flat = type(wf).seg is _Waveform.seg   # one smooth piece: seg adds nothing to sig
+    last = max_hits - 1 if max_hits <= _SIG_HITS and flat else -1
     for k in range(1, max_hits):
         if not idx.size:
             break
@@ -341,7 +342,7 @@ def _trajectories(wf, c, th, max_hits=_MAX_HITS):
         wc = _TWO * wf.v(tn) - wc
         w[idx] = wc
         nh[idx] += 1
-        if k < _SIG_HITS:
+        if k < _SIG_HITS and not flat:
             sig[idx] += wf.seg(tn) << k
         go = wc < wf.U
         if np.count_nonzero(go) < go.size:

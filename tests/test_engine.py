@@ -617,6 +617,7 @@ def test_bench_comparison_workloads_and_table():
     assert len(rows) == len(w) and all("| 1.500 |" in r and "| yes |" in r for r in rows)
 
 
+@pytest.mark.unit
 def test_one_particle_state_uses_the_kernels_compiled_for_many():
     """A (1, 3) record view counts as C-contiguous; passed as is, every kernel would be compiled a
     second time for N = 1 (~15 CPU s per fresh clone). The kernels must get the same array types

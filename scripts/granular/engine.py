@@ -546,7 +546,7 @@ def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
 def predict_scratch():
     """predict's work arrays (see its docstring): allocated once per state (run.State.scratch) and
     passed to run_events and predict_all, which allocate nothing."""
-    return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(9, dtype=np.int64), np.empty(9)
+    return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(12, dtype=np.int64), np.empty(9)
 
 
 @inlined
@@ -556,11 +556,13 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
 
     scr_*: work arrays from predict_scratch (27 occupied cells, then their first particles; 27
-    image-shift codes; 9 wrapped cell offsets and 9 image shifts, 3 per axis).
+    image-shift codes; 9 wrapped cell offsets, 3 per axis, and the entered cell's coordinates;
+    9 image shifts).
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
-    face >= 0: i just entered a new cell through that face; its course is unchanged, so its
-    walls, plate and known pairs stand and only the 9 cells that became adjacent are scanned.
+    face >= 0: i just entered the cell at coordinates scr_k[9:12] through that face; its course is
+    unchanged, so its walls, plate and known pairs stand and only the 9 cells that became adjacent
+    are scanned.
     Either way a neighbour j that now meets i before its own scheduled collision is rescheduled
     with i (Rapaport), so no collision is ever missed."""
     g = P[P_G]
@@ -577,7 +579,10 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     vx = vel[i, 0]
     vy = vel[i, 1]
     vz = vel[i, 2] - g * di
-    cx, cy, cz = cell_coords(cell_of[i], ncx)
+    if face >= 0:
+        cx, cy, cz = scr_k[9], scr_k[10], scr_k[11]   # the crossing computed them (no divisions)
+    else:
+        cx, cy, cz = cell_coords(cell_of[i], ncx)
     cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
                                               P[P_ZBASE], g, ncx, ncz, periodic)
     dx0, dx1, dy0, dy1, dz0, dz1 = -1, 1, -1, 1, -1, 1
@@ -642,14 +647,24 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
     nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
     nzc = axis_cells(cz, dz0, dz1, ncz, ncx * ncx, L, periodic, scr_k, scr_f, 6)
+    #    unless the x cells wrap, a row's nxc cells are consecutive: one bitmap read for the row
+    xrun = nxc > 0 and scr_k[nxc - 1] - scr_k[0] == nxc - 1
     nc = 0
     for a in range(nzc):
         for b in range(nyc):
-            for q in range(nxc):
-                cc0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[q]
-                scr_c[nc] = cc0
-                scr_s[nc] = (a * 4 + b) * 4 + q
-                nc += cell_occupied(cc0, cell_occ)
+            if xrun:
+                c0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[0]
+                bits = row_bits(c0, nxc, cell_occ)
+                for q in range(nxc):
+                    scr_c[nc] = c0 + q
+                    scr_s[nc] = (a * 4 + b) * 4 + q
+                    nc += np.int64((bits >> np.uint64(q)) & np.uint64(1))
+            else:
+                for q in range(nxc):
+                    cc0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[q]
+                    scr_c[nc] = cc0
+                    scr_s[nc] = (a * 4 + b) * 4 + q
+                    nc += cell_occupied(cc0, cell_occ)
     # 2) their first particles, fetched together so that the misses overlap instead of queueing
     #    (tp shares its cache line with pos, vel and cell_next, coll_t the other: run.RECORD)
     for q in range(nc):
@@ -809,6 +824,17 @@ def cell_occupied(c, cell_occ):
     """1 if cell c holds a particle, else 0 (one bit per cell: 64 cells per word, so the whole
     map stays in cache while the heads, 32 times larger, would not)."""
     return np.int64((cell_occ[c >> 6] >> np.uint64(c & 63)) & np.uint64(1))
+
+
+@inlined
+def row_bits(c0, n, cell_occ):
+    """Occupancy bits of cells c0 .. c0 + n - 1 (n <= 3), bit q for cell c0 + q."""
+    o = np.uint64(c0 & 63)
+    w = c0 >> 6
+    v = cell_occ[w] >> o
+    if (c0 + n - 1) >> 6 != w:                        # the run continues in the next word
+        v |= cell_occ[w + 1] << (np.uint64(64) - o)
+    return v
 
 
 @kernel
@@ -998,6 +1024,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                     pos[i, 2] -= L
             cell_remove(i, cell_of, cell_head, cell_next, cell_prev, cell_occ)
             cell_insert(i, cell_index(cx, cy, cz, I), cell_of, cell_head, cell_next, cell_prev, cell_occ)
+            scr_k[9] = cx                              # for predict (see its docstring)
+            scr_k[10] = cy
+            scr_k[11] = cz
             C[C_CELL] += 1
         elif typ == EV_WALL:                           # ---- side wall
             # Only the normal component changes. The particle is NOT advanced: its vertical

@@ -654,6 +654,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
         for b in range(nyc):
             if xrun:
                 c0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[0]
+                prefetch(cell_head, c0)             # the row's heads (one line, mostly) load meanwhile
                 bits = row_bits(c0, nxc, cell_occ)
                 for q in range(nxc):
                     scr_c[nc] = c0 + q
@@ -951,6 +952,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     while k < n_samples and n_ev < max_events:
         s = tree[1]
         t = tree_t[1]                                  # = ev_t[s], without waiting for s
+        prefetch(tp, s)                                # s's first line, while its second decides the kind
         C[C_EVENTS] += 1
         n_ev += 1
         if s == N:                                     # ---- sample

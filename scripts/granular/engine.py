@@ -185,6 +185,17 @@ MAX_PLATE_ITER = 100000
 
 
 @intrinsic
+def ctz(typingctx, x):
+    """Index of the lowest set bit of the int64 x (x != 0)."""
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(i64, [i64, ir.IntType(1)]),
+                                            "llvm.cttz.i64")
+        return builder.call(fn, [args[0], ir.Constant(ir.IntType(1), 1)])
+    return types.int64(types.int64), codegen
+
+
+@intrinsic
 def prefetch(typingctx, ary, idx):
     """Ask the CPU to start fetching the cache line of ary[idx] (a hint: no effect on results)."""
     def codegen(context, builder, sig, args):
@@ -546,7 +557,7 @@ def axis_cells(c, d0, d1, n, stride, L, periodic, scr_k, scr_f, base):
 def predict_scratch():
     """predict's work arrays (see its docstring): allocated once per state (run.State.scratch) and
     passed to run_events and predict_all, which allocate nothing."""
-    return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(12, dtype=np.int64), np.empty(9)
+    return np.empty(27, dtype=np.int64), np.empty(27, dtype=np.int64), np.empty(23, dtype=np.int64), np.empty(9)
 
 
 @inlined
@@ -556,8 +567,8 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
 
     scr_*: work arrays from predict_scratch (27 occupied cells, then their first particles; 27
-    image-shift codes; 9 wrapped cell offsets, 3 per axis, and the entered cell's coordinates;
-    9 image shifts).
+    image-shift codes; 9 wrapped cell offsets, 3 per axis, the entered cell's coordinates and
+    the 9 rows' first cells at 12 + 4 a + b; 9 image shifts).
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
     face >= 0: i just entered the cell at coordinates scr_k[9:12] through that face; its course is
@@ -647,30 +658,32 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
     nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
     nzc = axis_cells(cz, dz0, dz1, ncz, ncx * ncx, L, periodic, scr_k, scr_f, 6)
-    #    unless the x cells wrap, a row's nxc cells are consecutive: one bitmap read for the row
+    #    as bits of a mask, bit (a * 4 + b) * 4 + q for x cell q of row (a, b) (the code of its
+    #    image shift); unless the x cells wrap, a row's cells are consecutive: one bitmap read
     xrun = nxc > 0 and scr_k[nxc - 1] - scr_k[0] == nxc - 1
-    nc = 0
+    xmask = np.uint64((1 << nxc) - 1)
+    occ = 0
     for a in range(nzc):
         for b in range(nyc):
+            r = a * 4 + b
+            rb = scr_k[6 + a] + scr_k[3 + b]
+            scr_k[12 + r] = rb
             if xrun:
-                c0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[0]
-                prefetch(cell_head, c0)             # the row's heads (one line, mostly) load meanwhile
-                bits = row_bits(c0, nxc, cell_occ)
-                for q in range(nxc):
-                    scr_c[nc] = c0 + q
-                    scr_s[nc] = (a * 4 + b) * 4 + q
-                    nc += np.int64((bits >> np.uint64(q)) & np.uint64(1))
+                prefetch(cell_head, rb + scr_k[0])  # the row's heads (one line, mostly) load meanwhile
+                occ |= np.int64(row_bits(rb + scr_k[0], nxc, cell_occ) & xmask) << (r * 4)
             else:
                 for q in range(nxc):
-                    cc0 = scr_k[6 + a] + scr_k[3 + b] + scr_k[q]
-                    scr_c[nc] = cc0
-                    scr_s[nc] = (a * 4 + b) * 4 + q
-                    nc += cell_occupied(cc0, cell_occ)
+                    occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
     # 2) their first particles, fetched together so that the misses overlap instead of queueing
     #    (tp shares its cache line with pos, vel and cell_next, coll_t the other: run.RECORD)
-    for q in range(nc):
-        j = cell_head[scr_c[q]]
-        scr_c[q] = j
+    nc = 0
+    while occ != 0:
+        code = ctz(occ)
+        occ &= occ - 1
+        j = cell_head[scr_k[12 + (code >> 2)] + scr_k[code & 3]]
+        scr_c[nc] = j
+        scr_s[nc] = code
+        nc += 1
         prefetch(tp, j)
         prefetch(coll_t, j)
     # 3) the pair tests

@@ -58,10 +58,10 @@ class State:
     acc: np.ndarray = field(default_factory=lambda: np.zeros(engine.NA))    # engine.A_* (run_events' acc)
     t_offset: float = 0.0       # simulated time removed by rebasing
 
-    kv: dict = field(default_factory=dict)   # the per-particle views the kernels get (see make_state)
+    kv: dict = field(default_factory=dict)   # the PARTICLE_FIELDS views the kernels get (make_state)
 
     def _k(self, name):
-        return self.kv.get(name, getattr(self, name))
+        return self.kv[name]
 
     def arrays(self):
         k = self._k
@@ -164,6 +164,10 @@ RECORD = np.dtype([("pos", "f8", 3), ("vel", "f8", 3), ("tp", "f8"), ("cell_next
 assert RECORD.itemsize == 128 and RECORD.fields["ncoll"][1] + 4 == 64
 
 
+# the RECORD fields that are per particle (State keeps views of the first N records)
+PARTICLE_FIELDS = ("pos", "vel", "tp", "tlast", "ncoll", "cell_of", "cell_next", "cell_prev", "plate_t", "plate_n")
+
+
 def particle_records(n: int) -> np.ndarray:
     """n zeroed RECORDs starting on a 64-byte boundary (so each record is exactly two lines)."""
     buf = np.zeros(n * RECORD.itemsize + 64, dtype=np.uint8)
@@ -238,22 +242,16 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     rec["plate_t"] = -np.inf
     rec["plate_n"] = -1
     ncell = ncx * ncx * ncz
-    st = State(pos=rec["pos"][:N], vel=rec["vel"][:N], tp=rec["tp"][:N], tlast=rec["tlast"][:N],
-               ncoll=rec["ncoll"][:N], ev_t=np.full(M, np.inf),
+    st = State(**{f: rec[f][:N] for f in PARTICLE_FIELDS}, ev_t=np.full(M, np.inf),
                coll_t=rec["coll_t"], cross_t=rec["cross_t"], cross_face=rec["cross_face"],
                ev_type=rec["ev_type"], ev_partner=rec["ev_partner"], ev_pcount=rec["ev_pcount"],
                tree=np.full(engine.tree_size(M), -1, dtype=ix), tree_t=np.full(engine.tree_size(M), np.inf),
-               cell_of=rec["cell_of"][:N], cell_head=np.full(ncell, -1, dtype=ix),
-               cell_next=rec["cell_next"][:N], cell_prev=rec["cell_prev"][:N],
-               cell_occ=np.zeros(ncell // 64 + 1, dtype=np.uint64),
-               plate_t=rec["plate_t"][:N], plate_n=rec["plate_n"][:N],
+               cell_head=np.full(ncell, -1, dtype=ix), cell_occ=np.zeros(ncell // 64 + 1, dtype=np.uint64),
                P=P, I=I, C=np.zeros(engine.NC, dtype=np.int64))
-    if N == 1:
-        # a (1, 3) or (1,) view counts as C-contiguous, which would make Numba compile every kernel
-        # a second time (~15 s) for N = 1; two-record views keep the strided layout (the second
-        # record, the sampler's slot, is never read as a particle: loops stop at I[I_N])
-        st.kv = {f: rec[f][:2] for f in ("pos", "vel", "tp", "tlast", "ncoll", "cell_of", "cell_next",
-                                         "cell_prev", "plate_t", "plate_n")}
+    # The kernels' views span at least two records: a (1, 3) or (1,) view counts as C-contiguous,
+    # which would make Numba compile every kernel a second time (~15 s) for N = 1. At N = 1 the
+    # second record is the sampler's slot, never read as a particle (loops stop at I[I_N]).
+    st.kv = {f: rec[f][:max(N, 2)] for f in PARTICLE_FIELDS}
     k = st._k
     for i in range(N):
         c = engine.cell_of_position(pos[i, 0], pos[i, 1], pos[i, 2], P, I)

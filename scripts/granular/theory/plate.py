@@ -433,21 +433,31 @@ def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
     end-point singularities of grazing hits) and Gauss-Legendre in s. Vectorised over c."""
     wf = WAVEFORMS[waveform] if isinstance(waveform, str) else waveform
     cs = np.atleast_1d(np.asarray(c, dtype=float))
-    nc = cs.size
-    # uniform nodes plus geometric clusters at the special phases: windows of first hits of slow
-    # particles (just before the plate's top) and re-hit islands sit next to them and shrink to
-    # zero width as c -> 0 or at thresholds of c
+    grid = _phase_grid(wf, M)
+    ng = grid.size
+    sig = _signature(wf, np.repeat(cs, ng), np.tile(grid, cs.size)).reshape(cs.size, ng)
+    ic, jc = np.nonzero(sig[:, :-1] != sig[:, 1:])
+    br_c, br_t = _breakpoints(wf, cs, ic, grid[jc], grid[jc + 1], sig[ic, jc], sig[ic, jc + 1])
+    return _flux_quadrature(wf, cs, br_c, br_t, order, extra)
+
+
+def _phase_grid(wf, M):
+    """The phases where the signature is first evaluated: uniform nodes plus geometric clusters at
+    the special phases (windows of first hits of slow particles, just before the plate's top, and
+    re-hit islands sit next to them and shrink to zero width as c -> 0 or at thresholds of c)."""
     sp = np.asarray(wf.special, float)
     geo = np.ldexp(1.0, -np.arange(7, 52, 2))
     grid = np.unique(np.mod(np.concatenate([np.linspace(0.0, 1.0, M + 1)[:-1], sp,
                                             (sp[:, None] + geo[None, :]).ravel(),
                                             (sp[:, None] - geo[None, :]).ravel()]), 1.0))
-    grid = np.append(grid, 1.0)
-    ng = grid.size
-    sig = _signature(wf, np.repeat(cs, ng), np.tile(grid, nc)).reshape(nc, ng)
-    chg = sig[:, :-1] != sig[:, 1:]
-    ic, jc = np.nonzero(chg)
-    br_c, br_t = _breakpoints(wf, cs, ic, grid[jc], grid[jc + 1], sig[ic, jc], sig[ic, jc + 1])
+    return np.append(grid, 1.0)
+
+
+def _flux_quadrature(wf, cs, br_c, br_t, order, extra, trajectories=None):
+    """The integrals of :func:`plate_flux_integrals` given the breakpoints (br_c: index into cs,
+    br_t: phase); ``trajectories`` defaults to :func:`_trajectories`."""
+    trajectories = trajectories or _trajectories
+    nc = cs.size
     sl, wl = special.roots_legendre(order)
     s01 = 0.5 * (sl + 1.0)
     tau = 0.5 * (1.0 - np.cos(np.pi * s01))
@@ -463,7 +473,7 @@ def plate_flux_integrals(c, waveform, M=256, order=24, extra=False):
     pc, pa, pb = (np.concatenate(v) for v in (pieces_c, pieces_a, pieces_b))
     nodes = pa[:, None] + (pb - pa)[:, None] * tau[None, :]
     wts = (pb - pa)[:, None] * dtau[None, :]
-    _, weight, gain, sg = _trajectories(wf, np.repeat(cs[pc], order), nodes.ravel())
+    _, weight, gain, sg = trajectories(wf, np.repeat(cs[pc], order), nodes.ravel())
     weight, gain = weight.reshape(nodes.shape), gain.reshape(nodes.shape)
     np.add.at(I, pc, np.sum(wts * weight * gain, axis=1))
     np.add.at(J, pc, np.sum(wts * weight, axis=1))

@@ -566,8 +566,8 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
             scr_c, scr_s, scr_k, scr_f):
     """Schedule particle i's next collision (pair, wall, plate) and next cell crossing.
 
-    scr_*: work arrays from predict_scratch (27 occupied cells, then their first particles; 27
-    image-shift codes; 9 wrapped cell offsets, 3 per axis, the entered cell's coordinates and
+    scr_*: work arrays from predict_scratch (the first particles of the up to 27 occupied cells;
+    their 27 image-shift codes; 9 wrapped cell offsets, 3 per axis, the entered cell's coordinates and
     the 9 rows' first cells at 12 + 4 a + b; 9 image shifts).
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.

@@ -249,17 +249,17 @@ def _bracket(wf, ts, zs, w):
     return has, np.where(has, lo, ts), np.where(has, hi, t1), np.take(d, at), np.take(zp, at)
 
 
-def _next_hit(wf, ts, zs, w, locate=True):
+def _next_hit(wf, ts, zs, w):
     """First t in (ts, ts + 1] where the line z = zs + w (t - ts) meets the plate (nan: escapes).
-    locate=False: only whether it is caught (the right end of the bracket of the hit, not the hit).
 
     After a reflection the particle rises faster than the plate; if it is not caught within one
     period it never is, since line - plate grows by w > 0 per period (w <= 0: always caught)."""
-    return _hit(wf, ts, zs, w, locate)[0]
+    return _hit(wf, ts, zs, w)[0]
 
 
 def _hit(wf, ts, zs, w, locate=True):
-    """(t, z(t)) of :func:`_next_hit` (z as wf.z gives it, formed on the way)."""
+    """(t, z(t)) of :func:`_next_hit` (z as wf.z gives it, formed on the way). locate=False: only
+    whether it is caught (t is the right end of the hit's bracket, not the hit)."""
     has, lo, hi, dx, x = _bracket(wf, ts, zs, w)
     if not locate:
         return np.where(has, hi, np.nan), x

@@ -59,6 +59,7 @@ from llvmlite import ir
 from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 # ---- event kinds --------------------------------------------------------------------------
 EV_NONE = 0
@@ -179,6 +180,23 @@ NPR = 8
 kernel = njit(cache=True, _nrt=False)
 inlined = njit(cache=True, _nrt=False, inline="always")
 
+# One 128-byte record per calendar slot, 64-byte aligned (run.particle_records): what a pair
+# test reads of a neighbour (position, velocity, clock and cell-list link) fills the first cache
+# line, the event bookkeeping the second. The kernels get each field as its own (strided) array
+# view, so their code is that of separate arrays while a particle costs two cache lines, not 15.
+RECORD = np.dtype([("pos", "f8", 3), ("vel", "f8", 3), ("tp", "f8"), ("cell_next", "i4"),
+                   ("ncoll", "i4"),
+                   ("coll_t", "f8"), ("cross_t", "f8"), ("tlast", "f8"), ("plate_t", "f8"),
+                   ("ev_pcount", "i4"), ("ev_partner", "i4"), ("cell_of", "i4"), ("cell_prev", "i4"),
+                   ("ev_type", "i4"), ("cross_face", "i4"), ("plate_n", "i4"), ("_pad", "i4")])
+assert RECORD.itemsize == 128 and RECORD.fields["ncoll"][1] + 4 == 64
+REC_SIZE = RECORD.itemsize
+R_VEL, R_TP, R_TLAST, R_NCOLL = (RECORD.fields[f][1] for f in ("vel", "tp", "tlast", "ncoll"))
+R_COLL_T, R_CROSS_T, R_CROSS_FACE = (RECORD.fields[f][1] for f in ("coll_t", "cross_t", "cross_face"))
+R_EV_TYPE, R_EV_PARTNER, R_EV_PCOUNT = (RECORD.fields[f][1] for f in ("ev_type", "ev_partner", "ev_pcount"))
+R_CELL_OF, R_CELL_NEXT, R_CELL_PREV = (RECORD.fields[f][1] for f in ("cell_of", "cell_next", "cell_prev"))
+R_PLATE_T, R_PLATE_N = (RECORD.fields[f][1] for f in ("plate_t", "plate_n"))
+
 INF = np.inf
 H_TOL = 1e-15        # [m] a sine-plate gap below this, while approaching, is a contact
 MAX_PLATE_ITER = 100000
@@ -210,6 +228,31 @@ def prefetch(typingctx, ary, idx):
         builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
         return context.get_dummy_value()
     return types.void(ary, idx), codegen
+
+
+@intrinsic
+def record_view(typingctx, base, ary, off):
+    """ary as the field at byte offset off of base's records: the same view, with its data
+    pointer base's + off and its strides (REC_SIZE, itemsize) compile-time constants, so that
+    the compiler indexes all fields from one register instead of ~16 (base, stride) pairs that
+    spill. Valid only for views into the same records (on_records checks)."""
+    if not isinstance(off, types.IntegerLiteral):
+        return None                                   # retried with the literal offset
+    offset = off.literal_value
+
+    def codegen(context, builder, sig, args):
+        aty = sig.args[1]
+        b = context.make_array(sig.args[0])(context, builder, args[0])
+        a = context.make_array(aty)(context, builder, args[1])
+        out = context.make_array(aty)(context, builder)
+        data = cgutils.pointer_add(builder, b.data, context.get_constant(types.intp, offset),
+                                   return_type=a.data.type)
+        item = context.get_abi_sizeof(context.get_data_type(aty.dtype))
+        strides = [context.get_constant(types.intp, x) for x in [REC_SIZE] + [item] * (aty.ndim - 1)]
+        populate_array(out, data=data, shape=a.shape, strides=cgutils.pack_array(builder, strides),
+                       itemsize=a.itemsize, meminfo=a.meminfo, parent=a.parent)
+        return out._getvalue()
+    return ary(base, ary, off), codegen
 
 
 # =============================================================================================
@@ -944,12 +987,44 @@ def plate_snap(i, t, pos, P, I, C, acc):
 # =============================================================================================
 # the event loop
 # =============================================================================================
+@inlined
+def on_records(base, ary, off):
+    """Whether ary is the field at byte offset off of base's records (what record_view assumes)."""
+    return ary.ctypes.data - base.ctypes.data == off and ary.strides[0] == REC_SIZE
+
+
 @kernel
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
                ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, cell_occ,
                plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k, scr_f, S, acc, prof, hist, max_events):
     """Process events until n_samples more samples have been taken, or max_events events have
     been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
+    # every per-slot field is a view into pos's records (run.make_state): index them as such
+    if not (on_records(pos, pos, 0) and on_records(pos, vel, R_VEL) and on_records(pos, tp, R_TP)
+            and on_records(pos, tlast, R_TLAST) and on_records(pos, ncoll, R_NCOLL)
+            and on_records(pos, coll_t, R_COLL_T) and on_records(pos, cross_t, R_CROSS_T)
+            and on_records(pos, cross_face, R_CROSS_FACE) and on_records(pos, ev_type, R_EV_TYPE)
+            and on_records(pos, ev_partner, R_EV_PARTNER) and on_records(pos, ev_pcount, R_EV_PCOUNT)
+            and on_records(pos, cell_of, R_CELL_OF) and on_records(pos, cell_next, R_CELL_NEXT)
+            and on_records(pos, cell_prev, R_CELL_PREV) and on_records(pos, plate_t, R_PLATE_T)
+            and on_records(pos, plate_n, R_PLATE_N) and pos.strides[1] == 8 and vel.strides[1] == 8):
+        raise ValueError("run_events: the particle fields must be views of one RECORD array")
+    vel = record_view(pos, vel, R_VEL)
+    tp = record_view(pos, tp, R_TP)
+    tlast = record_view(pos, tlast, R_TLAST)
+    ncoll = record_view(pos, ncoll, R_NCOLL)
+    coll_t = record_view(pos, coll_t, R_COLL_T)
+    cross_t = record_view(pos, cross_t, R_CROSS_T)
+    cross_face = record_view(pos, cross_face, R_CROSS_FACE)
+    ev_type = record_view(pos, ev_type, R_EV_TYPE)
+    ev_partner = record_view(pos, ev_partner, R_EV_PARTNER)
+    ev_pcount = record_view(pos, ev_pcount, R_EV_PCOUNT)
+    cell_of = record_view(pos, cell_of, R_CELL_OF)
+    cell_next = record_view(pos, cell_next, R_CELL_NEXT)
+    cell_prev = record_view(pos, cell_prev, R_CELL_PREV)
+    plate_t = record_view(pos, plate_t, R_PLATE_T)
+    plate_n = record_view(pos, plate_n, R_PLATE_N)
+    pos = record_view(pos, pos, 0)
     N = I[I_N]
     M = I[I_M]
     L = P[P_L]

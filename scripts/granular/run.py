@@ -152,16 +152,7 @@ def initial_positions(ph: Physics, rng) -> np.ndarray:
     return pos
 
 
-# One 128-byte record per calendar slot, 64-byte aligned: what a pair test reads of a neighbour
-# (position, velocity, clock and cell-list link) fills the first cache line, the event
-# bookkeeping the second. The engine gets each field as its own (strided) array view, so its
-# code is that of separate arrays while a particle costs two cache lines instead of fifteen.
-RECORD = np.dtype([("pos", "f8", 3), ("vel", "f8", 3), ("tp", "f8"), ("cell_next", "i4"),
-                   ("ncoll", "i4"),
-                   ("coll_t", "f8"), ("cross_t", "f8"), ("tlast", "f8"), ("plate_t", "f8"),
-                   ("ev_pcount", "i4"), ("ev_partner", "i4"), ("cell_of", "i4"), ("cell_prev", "i4"),
-                   ("ev_type", "i4"), ("cross_face", "i4"), ("plate_n", "i4"), ("_pad", "i4")])
-assert RECORD.itemsize == 128 and RECORD.fields["ncoll"][1] + 4 == 64
+RECORD = engine.RECORD           # one 128-byte record per calendar slot (see engine.RECORD)
 
 
 # the RECORD fields that are per particle (State keeps views of the first N records)

@@ -755,16 +755,14 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                     ev_type[j] = EV_PAIR
                     ev_partner[j] = i
                     ev_pcount[j] = ncoll[i]
-                    ev_t[j] = min(tt, cross_t[j])
-                    tree_update(j, ev_t, tree, tree_t, M)
+                    tree_set(j, min(tt, cross_t[j]), ev_t, tree, tree_t, M)
             j = cell_next[j]
 
     coll_t[i] = best
     ev_type[i] = btype
     ev_partner[i] = bpart
     ev_pcount[i] = bcount
-    ev_t[i] = min(best, cross_t[i])
-    tree_update(i, ev_t, tree, tree_t, M)
+    tree_set(i, min(best, cross_t[i]), ev_t, tree, tree_t, M)
 
 
 # =============================================================================================
@@ -831,6 +829,40 @@ def tree_update(s, ev_t, tree, tree_t, M):
         off = level_start(size)
         c, bt = argmin8(tree_t, g)
         w = tree[g + c]
+
+
+@inlined
+def tree_lower(s, ev_t, tree, tree_t, M):
+    """Slot s's time fell (or stayed): only s can win where it did not, so walk up while it
+    wins, with no matches replayed (the nodes end as tree_update would leave them)."""
+    ts = ev_t[s]
+    size = M >> 3
+    k = s >> 3
+    while True:
+        idx = level_start(size) + k
+        w = tree[idx]
+        if w != s:
+            tw = tree_t[idx]
+            if not (ts < tw or (ts == tw and s < w)):
+                return
+            tree[idx] = s
+        tree_t[idx] = ts
+        if size == 1:
+            return
+        size >>= 3
+        k >>= 3
+
+
+@inlined
+def tree_set(s, ts, ev_t, tree, tree_t, M):
+    """ev_t[s] = ts, and the tree updated: by tree_lower if the time fell or stayed, else by
+    tree_update."""
+    lower = ts <= ev_t[s]
+    ev_t[s] = ts
+    if lower:
+        tree_lower(s, ev_t, tree, tree_t, M)
+    else:
+        tree_update(s, ev_t, tree, tree_t, M)
 
 
 @kernel
@@ -1035,6 +1067,9 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
     ncx = I[I_NCX]
     ncz = I[I_NCZ]
     budget = I[I_BUDGET] == 1
+    # above 4096 slots the records (128 B each) outgrow L2 and hiding the next event's misses pays
+    # for the extra tree work; below, they stay cached
+    pipelined = M > 4096
     k = 0
     n_ev = 0
     while k < n_samples and n_ev < max_events:
@@ -1052,6 +1087,13 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             tree_update(N, ev_t, tree, tree_t, M)
             continue
         i = s
+        if pipelined:
+            # take i out of the calendar (predict puts it back): the root is then the next event
+            # unless i's or a neighbour's new one comes first, and its lines load meanwhile
+            ev_t[i] = INF
+            tree_update(i, ev_t, tree, tree_t, M)
+            prefetch(tp, tree[1])
+            prefetch(coll_t, tree[1])
         typ = EV_CELL if cross_t[i] <= coll_t[i] and cross_t[i] < INF else ev_type[i]
         j = -1                                         # the partner, after a pair collision
         face = -1                                      # the face crossed, after a cell crossing
@@ -1060,6 +1102,11 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
                                                        # since): re-predict i, whose course stands
         elif typ == EV_PAIR:                           # ---- pair collision
             j = ev_partner[i]
+            if pipelined:
+                ev_t[j] = INF                          # out too (the root was mostly j itself)
+                tree_update(j, ev_t, tree, tree_t, M)
+                prefetch(tp, tree[1])
+                prefetch(coll_t, tree[1])
             advance(i, t, pos, vel, tp, P)
             advance(j, t, pos, vel, tp, P)
             e = ep

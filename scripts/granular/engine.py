@@ -214,6 +214,15 @@ def ctz(typingctx, x):
 
 
 @intrinsic
+def opaque(typingctx, x):
+    """The int64 x, passed through an empty asm statement that the optimiser cannot see into."""
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        return builder.asm(ir.FunctionType(i64, [i64]), "", "=r,0", [args[0]], False, "opaque")
+    return types.int64(types.int64), codegen
+
+
+@intrinsic
 def prefetch(typingctx, ary, idx):
     """Ask the CPU to start fetching the cache line of ary[idx] (a hint: no effect on results)."""
     def codegen(context, builder, sig, args):
@@ -400,7 +409,9 @@ def contact_time(t, rx, ry, rz, ux, uy, uz, sig2):
     cc = rx * rx + ry * ry + rz * rz - sig2
     u2 = ux * ux + uy * uy + uz * uz
     disc = bb * bb - u2 * cc
-    if (bb < 0.0) & (disc >= 0.0):
+    # one branch, taken for the few hits: left to itself, LLVM splits it into a branch on bb < 0
+    # (random, half the neighbours approach: mispredicted half the time) and one on disc
+    if opaque(np.int64(bb < 0.0) & np.int64(disc >= 0.0)) != 0:
         return t if cc <= 0.0 else t + cc / (-bb + math.sqrt(disc))    # no cancellation
     return INF
 

@@ -547,27 +547,35 @@ def cell_coords(c, ncx):
 
 
 @inlined
+def face_time(t, x, v, c, w, n, periodic, f0):
+    """Crossing of the next face along an axis of cells [c w, (c + 1) w): (time, face), face f0
+    below, f0 + 1 above; (inf, -1) if none (v = 0, or a side wall there). By selects and
+    arithmetic, no branch: the sign of v is random."""
+    up = np.int64(v > 0.0)
+    vs = v if v != 0.0 else 1.0                     # (masked below; a zero divisor would raise)
+    tt = t + max(((c + up) * w - x) / vs, 0.0)
+    ok = (v != 0.0) & (periodic | (c != up * (n - 1))) & (tt < INF)   # 0 <= c < n
+    return (tt if ok else INF), (f0 + up if ok else -1)
+
+
+@inlined
 def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
-    """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper)."""
-    best = INF
-    face = -1
-    if vx > 0.0 and (periodic or cx < ncx - 1):
-        tt = t + max(((cx + 1) * wx - x) / vx, 0.0)
-        if tt < best:
-            best, face = tt, 1
-    elif vx < 0.0 and (periodic or cx > 0):
-        tt = t + max((cx * wx - x) / vx, 0.0)
-        if tt < best:
-            best, face = tt, 0
-    if vy > 0.0 and (periodic or cy < ncx - 1):
-        tt = t + max(((cy + 1) * wx - y) / vy, 0.0)
-        if tt < best:
-            best, face = tt, 3
-    elif vy < 0.0 and (periodic or cy > 0):
-        tt = t + max((cy * wx - y) / vy, 0.0)
-        if tt < best:
-            best, face = tt, 2
+    """Next cell-face crossing: (time, face) with faces x: 0/1, y: 2/3, z: 4/5 (lower/upper);
+    of equal times the first in that order (x, y, z) wins."""
+    best, face = face_time(t, x, vx, cx, wx, ncx, periodic, 0)
+    tt, f = face_time(t, y, vy, cy, wx, ncx, periodic, 2)
+    # the earlier of the two by arithmetic (opaque: LLVM would branch on the random tt < best)
+    face += opaque(np.int64(tt < best)) * (f - face)
+    best = min(best, tt)                            # = tt if tt < best else best
     zlo = zbase + cz * wz
+    if periodic and g == 0.0:
+        # rise_time's max(h, 0) before h / vz changes no bit of max(h / vz, 0)
+        up = opaque(np.int64(vz > 0.0))
+        vs = vz if vz != 0.0 else 1.0
+        tt = t + max((zlo + up * wz - z) / vs, 0.0)
+        tt = tt if vz != 0.0 else INF
+        face += opaque(np.int64(tt < best)) * (4 + up - face)
+        return min(best, tt), face
     if periodic or cz < ncz - 1:
         tt = t + rise_time(max(zlo + wz - z, 0.0), vz, g)
         if tt < best:

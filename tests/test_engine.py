@@ -524,6 +524,87 @@ def test_tournament_tree_matches_argmin():
 
 
 @pytest.mark.unit
+def test_tree_set_leaves_the_tree_a_rebuild_would():
+    """tree_set (tree_lower's walk when a slot's time falls or stays, tree_update's matches when
+    it rises) keeps every node as a fresh build from the same times would: the same winners, ties
+    to the lowest slot, so the event order is unchanged."""
+    for M in (64, 4096, 32768):
+        n = M - 3
+        ev_t = np.full(M, np.inf)
+        ev_t[:n] = rng.integers(0, 50, n).astype(float)
+        tree = np.zeros(engine.tree_size(M), dtype=np.int32)
+        tree_t = np.zeros(engine.tree_size(M))
+        engine.tree_build(ev_t, tree, tree_t, M)
+        for k in range(4000):
+            s = int(rng.integers(0, n))
+            ts = float(rng.integers(0, 50)) if rng.uniform() < 0.9 else np.inf
+            engine.tree_set(s, ts, ev_t, tree, tree_t, M)
+            assert tree[1] == int(np.argmin(ev_t)) and tree_t[1] == ev_t.min()
+        ref, ref_t = np.zeros_like(tree), np.zeros_like(tree_t)
+        engine.tree_build(ev_t, ref, ref_t, M)
+        assert np.array_equal(tree, ref) and np.array_equal(tree_t, ref_t)
+
+
+def _crossing_reference(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic):
+    """crossing_time as it was written with branches (before face_time), in Python."""
+    best, face = math.inf, -1
+    for (p, v, c, f) in ((x, vx, cx, 0), (y, vy, cy, 2)):
+        if v > 0.0 and (periodic or c < ncx - 1):
+            tt = t + max(((c + 1) * wx - p) / v, 0.0)
+            if tt < best:
+                best, face = tt, f + 1
+        elif v < 0.0 and (periodic or c > 0):
+            tt = t + max((c * wx - p) / v, 0.0)
+            if tt < best:
+                best, face = tt, f
+    zlo = zbase + cz * wz
+    if periodic or cz < ncz - 1:
+        tt = t + engine.rise_time(max(zlo + wz - z, 0.0), vz, g)
+        if tt < best:
+            best, face = tt, 5
+    if periodic:
+        if vz < 0.0:
+            tt = t + max((zlo - z) / vz, 0.0)
+            if tt < best:
+                best, face = tt, 4
+    elif cz > 0:
+        tt = t + engine.fall_time(z - zlo, vz, g)
+        if tt < best:
+            best, face = tt, 4
+    return best, face
+
+
+@pytest.mark.unit
+def test_crossing_time_bit_identical_to_branches():
+    """crossing_time (selects and arithmetic) gives the very bits, and the face, of the branchy
+    formulas it replaced: periodic or walled, with or without gravity, zero velocities, ties,
+    particles on a face."""
+    for _ in range(20000):
+        periodic = bool(rng.uniform() < 0.5)
+        g = 0.0 if periodic or rng.uniform() < 0.3 else 9.81
+        ncx, ncz = int(rng.integers(3, 8)), int(rng.integers(3, 8))
+        wx = float(rng.uniform(0.5, 2.0))
+        wz = wx if periodic else float(rng.uniform(0.5, 2.0))
+        zbase = 0.0 if periodic else -float(rng.uniform(0, 1e-3))
+        cx, cy, cz = int(rng.integers(0, ncx)), int(rng.integers(0, ncx)), int(rng.integers(0, ncz))
+        u = rng.uniform(size=3)
+        u[rng.uniform(size=3) < 0.1] = 0.0                     # on the lower face
+        x, y = (cx + u[0]) * wx, (cy + u[1]) * wx
+        z = zbase + (cz + u[2]) * wz
+        v = rng.normal(size=3)
+        v[rng.uniform(size=3) < 0.15] = 0.0
+        if rng.uniform() < 0.1:                                # equal times in y and z
+            v[2] = v[1]
+        if rng.uniform() < 0.1:                                # equal times in x and y
+            cy, y, v[1] = cx, x, v[0]
+        t = float(rng.uniform(0, 100))
+        args = (t, x, y, z, v[0], v[1], v[2], cx, cy, cz, wx, wz, zbase, g, ncx, ncz, periodic)
+        got = engine.crossing_time(*args)
+        want = _crossing_reference(*args)
+        assert got[1] == want[1] and np.float64(got[0]).tobytes() == np.float64(want[0]).tobytes(), args
+
+
+@pytest.mark.unit
 def test_argmin8_is_first_minimum():
     for _ in range(2000):
         a = rng.integers(0, 4, 16).astype(float)

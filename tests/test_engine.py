@@ -605,6 +605,19 @@ def test_crossing_time_bit_identical_to_branches():
 
 
 @pytest.mark.unit
+def test_run_events_refuses_fields_outside_the_records():
+    """run_events indexes every per-slot field from pos's records (engine.record_view): a field
+    that is not the view make_state gives (here tp of other records: the same array type, so no
+    new compilation) is refused, not misread."""
+    st = run.make_state(Physics(N=20), RunControl(dt_sample=1e-3, seed=1), Diagnostics())
+    a = list(st.arrays())
+    a[2] = run.particle_records(a[2].shape[0])["tp"]
+    S, prof, hist = run._buffers(st, 1, None, None, None)
+    with pytest.raises(ValueError, match="views of one RECORD array"):
+        engine.run_events(1, *a, S, st.acc, prof, hist, 10)
+
+
+@pytest.mark.unit
 def test_argmin8_is_first_minimum():
     for _ in range(2000):
         a = rng.integers(0, 4, 16).astype(float)

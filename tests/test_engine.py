@@ -627,6 +627,37 @@ def test_argmin8_is_first_minimum():
 
 
 @pytest.mark.unit
+def test_cell_coords_inverts_cell_index():
+    """cell_coords' float divisions floor exactly: every cell of small grids, the last cells
+    of large ones (where (c + 0.5) / n is closest to rounding up)."""
+    for ncx, ncz in ((1, 7), (3, 3), (5, 2), (55, 55), (1414, 2), (2000, 1000)):
+        I = np.zeros(engine.NI, dtype=np.int64)
+        I[engine.I_NCX] = ncx
+        n = ncx * ncx * ncz
+        cells = range(n) if n < 50000 else list(range(50000)) + list(range(n - 50000, n))
+        for c in cells:
+            cx, cy, cz = engine.cell_coords(c, ncx)
+            assert 0 <= cx < ncx and 0 <= cy < ncx and 0 <= cz < ncz
+            assert engine.cell_index(cx, cy, cz, I) == c
+
+
+@pytest.mark.unit
+def test_layer_mask_picks_the_cells_beyond_the_face():
+    """LAYER_MASK (predict's bit (a * 4 + b) * 4 + q for offsets (dz, dy, dx) = (a, b, q) - 1):
+    all 27 cells for face -1, else the 9 with the offset +-1 along the face's axis."""
+    for f in range(-1, 6):
+        want = set()
+        for a in range(3):
+            for b in range(3):
+                for q in range(3):
+                    d = (q - 1, b - 1, a - 1)           # (dx, dy, dz)
+                    if f < 0 or d[f // 2] == (1 if f % 2 else -1):
+                        want.add((a * 4 + b) * 4 + q)
+        m = int(engine.LAYER_MASK[f + 1])
+        assert {k for k in range(64) if m >> k & 1} == want
+
+
+@pytest.mark.unit
 def test_kernels_compiled_without_reference_counting():
     """Numba's reference counting (atomic incref/decref of array arguments) once took 57 % of the
     event loop's CPU time (engine.kernel): every jitted engine function is compiled without it,

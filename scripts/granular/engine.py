@@ -540,10 +540,13 @@ def cell_index(cx, cy, cz, I):
 
 @kernel
 def cell_coords(c, ncx):
-    """(cx, cy, cz) of cell c: the inverse of cell_index (two integer divisions)."""
-    cz = c // (ncx * ncx)
-    cy = c - cz * (ncx * ncx)
-    return cy % ncx, cy // ncx, cz
+    """(cx, cy, cz) of cell c: the inverse of cell_index. By two independent float divisions,
+    not integer ones (slow, and dependent): (c + 0.5) / n lies at least 0.5 / n from an integer,
+    far more than its rounding error for any cell count that fits memory, so the floor is exact."""
+    h = c + 0.5
+    cyz = int(h / ncx)                              # cz * ncx + cy
+    cz = int(h / (ncx * ncx))
+    return c - cyz * ncx, cyz - cz * ncx, cz
 
 
 @inlined
@@ -590,6 +593,13 @@ def crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, wx, wz, zbase, g, ncx, ncz
         if tt < best:
             best, face = tt, 4
     return best, face
+
+
+# predict's occupancy-mask bits (see there) of the cells to scan: all 27 (face -1), or the 9 of
+# the layer beyond the face crossed (x faces 0/1: x cell 0/2, y: row 0/2, z: layer 0/2)
+LAYER_MASK = np.array([sum(1 << ((a * 4 + b) * 4 + q) for a in range(3) for b in range(3) for q in range(3)
+                           if f < 0 or (a, b, q)[2 - f // 2] == 2 * (f % 2)) for f in range(-1, 6)],
+                      dtype=np.int64)
 
 
 @inlined
@@ -664,7 +674,9 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
         btype = ev_type[i]
         bpart = ev_partner[i]
         bcount = ev_pcount[i]
-        if face == 0:
+        if periodic:
+            pass                                    # (LAYER_MASK picks the layer below)
+        elif face == 0:
             dx1 = -1
         elif face == 1:
             dx0 = 1
@@ -717,25 +729,46 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     sig2 = 4.0 * r * r
     # 1) the occupied cells among the 27 (or 9); the wrap of each coordinate is done once, and
     #    each cell keeps the code of its periodic image shift
-    nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
-    nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
-    nzc = axis_cells(cz, dz0, dz1, ncz, ncx * ncx, L, periodic, scr_k, scr_f, 6)
-    #    as bits of a mask, bit (a * 4 + b) * 4 + q for x cell q of row (a, b) (the code of its
-    #    image shift); unless the x cells wrap, a row's cells are consecutive: one bitmap read
-    xrun = nxc > 0 and scr_k[nxc - 1] - scr_k[0] == nxc - 1
-    xmask = np.uint64((1 << nxc) - 1)
-    occ = 0
-    for a in range(nzc):
-        for b in range(nyc):
-            r = a * 4 + b
-            rb = scr_k[6 + a] + scr_k[3 + b]
-            scr_k[12 + r] = rb
-            if xrun:
-                prefetch(cell_head, rb + scr_k[0])  # the row's heads (one line, mostly) load meanwhile
-                occ |= np.int64(row_bits(rb + scr_k[0], nxc, cell_occ) & xmask) << (r * 4)
-            else:
-                for q in range(nxc):
-                    occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
+    if periodic:
+        # all 27 cells, by loops of constant trip counts (no exit on the random face to
+        # mispredict); a crossing's 9 are then picked by a mask (same cells, same order)
+        axis_cells(cx, -1, 1, ncx, 1, L, True, scr_k, scr_f, 0)
+        axis_cells(cy, -1, 1, ncx, ncx, L, True, scr_k, scr_f, 3)
+        axis_cells(cz, -1, 1, ncz, ncx * ncx, L, True, scr_k, scr_f, 6)
+        xrun = scr_k[2] - scr_k[0] == 2
+        occ = 0
+        for a in range(3):
+            for b in range(3):
+                r = a * 4 + b
+                rb = scr_k[6 + a] + scr_k[3 + b]
+                scr_k[12 + r] = rb
+                if xrun:
+                    prefetch(cell_head, rb + scr_k[0])
+                    occ |= np.int64(row_bits(rb + scr_k[0], 3, cell_occ) & np.uint64(7)) << (r * 4)
+                else:
+                    for q in range(3):
+                        occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
+        occ &= LAYER_MASK[face + 1]
+    else:
+        nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
+        nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
+        nzc = axis_cells(cz, dz0, dz1, ncz, ncx * ncx, L, periodic, scr_k, scr_f, 6)
+        #    as bits of a mask, bit (a * 4 + b) * 4 + q for x cell q of row (a, b) (the code of its
+        #    image shift); unless the x cells wrap, a row's cells are consecutive: one bitmap read
+        xrun = nxc > 0 and scr_k[nxc - 1] - scr_k[0] == nxc - 1
+        xmask = np.uint64((1 << nxc) - 1)
+        occ = 0
+        for a in range(nzc):
+            for b in range(nyc):
+                r = a * 4 + b
+                rb = scr_k[6 + a] + scr_k[3 + b]
+                scr_k[12 + r] = rb
+                if xrun:
+                    prefetch(cell_head, rb + scr_k[0])  # the row's heads (one line, mostly) load meanwhile
+                    occ |= np.int64(row_bits(rb + scr_k[0], nxc, cell_occ) & xmask) << (r * 4)
+                else:
+                    for q in range(nxc):
+                        occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
     # 2) their first particles, fetched together so that the misses overlap instead of queueing
     #    (tp shares its cache line with pos, vel and cell_next, coll_t the other: run.RECORD)
     nc = 0

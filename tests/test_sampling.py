@@ -6,6 +6,7 @@ import pytest
 
 from granular import engine
 from granular import run
+from granular import stats
 from granular.params import Diagnostics, ParameterError, Physics, RunControl
 
 
@@ -76,7 +77,7 @@ def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
     m, t_meas, _, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
     assert ok and t_meas == pytest.approx(0.01, rel=0.2)
     assert m == int(0.25 * t_meas // dt) == 2
-    # a common slow drift (tau 1e4 s, no plateau in 400 s) cancels in theta: theta's plateau is the flag
+    # a common slow drift (tau 1e4 s, not resolved in 400 s) cancels in theta: theta's tau is the flag
     drift = 1.0 + 0.05 * _ar1(n, math.exp(-dt / 1e4), rng)
     S2 = _samples(drift * (1.0 + 0.01 * fast), 2.0 * drift)
     m3, t3, _, ok3 = run.sampling_stride(S2, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
@@ -84,6 +85,21 @@ def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
     only_theta = _samples(1.0 + 0.01 * slow, np.full(n, 2.0))     # a constant T_z sets no bound
     assert run.sampling_stride(only_theta, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[1] == \
         pytest.approx(0.05, rel=0.2)
+
+
+@pytest.mark.unit
+def test_decay_time_is_the_1_over_e_lag_and_needs_50_of_them():
+    """AR(1) with rho = exp(-1/k): the autocorrelation falls to 1/e at lag k; a series shorter than
+    50 such lags, a constant one and a drift slower than the series give None."""
+    rng = np.random.default_rng(11)
+    for k in (1.5, 5.0, 40.0):
+        ks = [stats.decay_time(_ar1(100_000, math.exp(-1.0 / k), rng)) for _ in range(4)]
+        assert np.mean(ks) == pytest.approx(k, rel=0.08), (k, ks)
+    assert stats.decay_time(_ar1(1500, math.exp(-1.0 / 40.0), rng)) is None       # 1500 < 50 x 40
+    assert stats.decay_time(np.full(1000, 3.0)) is None
+    assert stats.decay_time(_ar1(100_000, math.exp(-1e-6), rng)) is None
+    white = stats.decay_time(rng.standard_normal(10_000))
+    assert 0.5 < white < 0.75                   # below 1/e within the first lag: interpolated 1 - 1/e
 
 
 @pytest.mark.unit
@@ -110,7 +126,7 @@ def test_a_run_records_where_its_time_went_and_its_interval():
     assert a["cost_event_loop_cpu_s"] == a["cpu_time_s"]
     assert a["sample_stride"] > 1 and a["dt_sample_used"] == pytest.approx(a["sample_stride"] * 1e-3)
     assert ds["theta"].size == 1 and a["n_samples"] == pytest.approx(200.0 / a["dt_sample_used"], rel=0.02)
-    slow = run.simulate(Physics(N=20), RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
-                                                  seed=5, progress_s=0.0), Diagnostics(profiles=False))
-    # a correlation time the warm-up cannot resolve (tau ~ 5 s): the interval stays dt_sample
-    assert slow.attrs["sample_stride"] == 1 and not slow.attrs["tau_theta_plateau"]
+    short = run.simulate(Physics(N=20), RunControl(t_warmup=2.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
+                                                   seed=5, progress_s=0.0), Diagnostics(profiles=False))
+    # theta's decay time (~0.15 s) is beyond what 1 s of warm-up samples resolves (1 s / 50): dt_sample stays
+    assert short.attrs["sample_stride"] == 1 and not short.attrs["tau_theta_measured"]

@@ -215,7 +215,7 @@ def test_md_error_bars_hold_with_adaptive_sampling(md_runs_adaptive):
     """Blocking stays right when the runs sample every tau_fraction x their measured correlation time."""
     runs = md_runs_adaptive
     assert all(r.attrs["stop_reason"] == "t_sample" and r.attrs["theta_err_plateau"] for r in runs)
-    assert all(r.attrs["sample_stride"] > 1 and r.attrs["tau_theta_plateau"] for r in runs)   # it adapted
+    assert all(r.attrs["sample_stride"] > 1 and r.attrs["tau_theta_measured"] for r in runs)   # it adapted
     bad = []
     for q in QUANTITIES:
         res = _chi2_of(runs, q)

@@ -296,13 +296,12 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     """Samples to skip (an integer m >= 1: sample every m dt) from warm-up samples ``S`` (every dt,
     over t s, with ``collisions`` particle collisions counted in it; pairs count twice).
 
-    theta, T_xy and T_z are needed only every tau_fraction x their integrated autocorrelation time
-    tau = (g - 1) dt / 2 (g = n err^2 / var, the statistical inefficiency from blocking), the
-    smallest of the three: sampling an exponentially correlated series every Delta costs
-    coth(Delta / 2 tau) Delta / 2 tau - 1 of the variance, 0.5 % at Delta = tau / 4. Profiles and
-    histograms resample a particle only once it has collided, so with them the interval is also at
-    most tau_fraction x a particle's mean time between collisions. Returns (m, tau, collision
-    interval, plateau of theta's tau estimate)."""
+    theta, T_xy and T_z are needed only every tau_fraction x their correlation time tau, the 1/e
+    decay time of their autocorrelation (stats.decay_time), the smallest of the three: sampling an
+    exponentially correlated series every Delta costs coth(Delta / 2 tau) Delta / 2 tau - 1 of the
+    variance, 0.5 % at Delta = tau / 4. Profiles and histograms resample a particle only once it
+    has collided, so with them the interval is also at most tau_fraction x a particle's mean time
+    between collisions. Returns (m, tau, collision interval, whether theta's tau was measured)."""
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
         return 1, nan, nan, False
@@ -310,17 +309,14 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     tz = S[:, engine.S_TZ]
     r = txy.mean() / tz.mean()
 
-    def tau_of(x):                                  # None: no blocking plateau (or a constant series)
-        err, plateau = stats.blocking_error(x)
-        var = float(x.var())
-        if plateau and var > 0 and math.isfinite(err):
-            return max(x.size * err ** 2 / var - 1.0, 0.0) * dt / 2.0
-        return None
+    def tau_of(x):                                  # None: not resolved by the warm-up (or constant)
+        k = stats.decay_time(x)
+        return None if k is None else k * dt
 
     tau_theta = tau_of((txy - r * tz) / tz.mean())
     if tau_theta is None:
         return 1, nan, nan, False                   # too short a warm-up to measure theta's tau: keep dt
-    # a T without a plateau has the longer tau and sets no bound
+    # a T whose decay the warm-up does not resolve has the longer tau and sets no bound
     tau = min([tau_theta] + [t for t in (tau_of(txy / txy.mean()), tau_of(tz / tz.mean())) if t is not None])
     want = ctrl.tau_fraction * tau
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
@@ -555,7 +551,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
                   trace, stop_reason, E_start, warm_C, xr, provenance, dt)
     c_analysis = time.process_time() - c_analysis
     ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), tau_warmup_s=float(tau),
-                    tau_theta_plateau=int(tau_ok), collision_interval_warmup_s=float(t_coll))
+                    tau_theta_measured=int(tau_ok), collision_interval_warmup_s=float(t_coll))
     # where the CPU time of the run went (the job's start, imports and writing: scripts/simulate.py)
     ds.attrs.update(cost_jit_cpu_s=float(c_jit), cost_setup_cpu_s=float(c_setup),
                     cost_warmup_cpu_s=float(cpu_warm), cost_event_loop_cpu_s=float(cpu - cpu_warm),

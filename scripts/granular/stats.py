@@ -83,6 +83,27 @@ def _chi2_quantiles(p: float, d: int):
     return 2.0 * gammaincinv(k / 2.0, p)
 
 
+def decay_time(x, min_span: int = 50):
+    """Lag, in samples (interpolated), at which the autocorrelation of ``x`` first falls below 1/e:
+    for an exponential autocorrelation it is the integrated correlation time; for the MD series it
+    is their short-time decay, the one that sets the cost of sampling less often (MODEL.md,
+    "Sampling interval"). ``None`` for a constant series or one shorter than ``min_span`` such lags
+    (the mean subtracted from a short series biases the autocorrelation low)."""
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    dx = x - x.mean()
+    if n < 2 or not np.any(dx):
+        return None
+    f = np.fft.rfft(dx, 2 * n)
+    c = np.fft.irfft(f * np.conj(f), 2 * n)[:n // min_span + 1]
+    rho = c / c[0]
+    below = np.flatnonzero(rho < math.exp(-1.0))
+    if below.size == 0:
+        return None
+    k = int(below[0])
+    return float(k - 1 + (rho[k - 1] - math.exp(-1.0)) / (rho[k - 1] - rho[k]))
+
+
 def naive_error(x):
     """The i.i.d. standard error std/sqrt(n): wrong for correlated data (kept for tests)."""
     x = np.asarray(x, dtype=float)

@@ -762,3 +762,101 @@ def test_one_particle_state_uses_the_kernels_compiled_for_many():
     assert st1.pos.shape == (1, 3)
     if st1.C[engine.C_PLATE] == 0:     # still in its first flight: the parabola, to round-off
         assert st1.pos[0, 2] == pytest.approx(z0 + vz0 * t - 0.5 * ph1.g * t * t, rel=1e-12, abs=1e-15)
+
+
+# ---------------------------------------------------------------- the event loop against brute force
+def _engine_pair_sequence(st, n_pairs):
+    """(i, j) and time of the engine's first n_pairs pair collisions, one event per call."""
+    S = np.zeros((1, engine.NS))
+    prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
+    hist = np.zeros((3, int(st.I[engine.I_NHB]) + 2))
+    out = []
+    for _ in range(100 * n_pairs):                       # ~4-10 events per collision here
+        if len(out) == n_pairs:
+            break
+        nc, npp = st.ncoll.copy(), st.C[engine.C_PP]
+        run.advance_events(st, 1, 1, S, prof, hist)
+        if st.C[engine.C_PP] != npp:
+            i, j = np.flatnonzero(st.ncoll != nc)
+            out.append(((int(i), int(j)), float(st.tp[i])))
+    return out
+
+
+def _brute_pair_sequence(pos, vel, t, ph, n_pairs):
+    """The same from an O(N^2) event loop that recomputes every pair (27 images if periodic),
+    wall and floor time after every event: no cells, no calendar, no invalidation."""
+    pos, vel = pos.copy(), vel.copy()
+    sig, L, r, g = 2 * ph.r_p, ph.L, ph.r_p, ph.g
+    periodic = ph.boundary == "periodic"
+    iu, ju = np.triu_indices(len(pos), 1)
+    sh = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)], float) * L \
+        if periodic else np.zeros((1, 3))
+    out = []
+    while len(out) < n_pairs:
+        rr = (pos[iu] - pos[ju])[:, None, :] + sh[None]
+        uu = np.broadcast_to((vel[iu] - vel[ju])[:, None, :], rr.shape)
+        b, u2, c = (rr * uu).sum(-1), (uu * uu).sum(-1), (rr * rr).sum(-1) - sig * sig
+        disc = b * b - u2 * c
+        ok = (b < 0) & (disc >= 0)
+        tt = np.where(ok, c / (-b + np.sqrt(np.where(ok, disc, 0.0))), np.inf)
+        k = np.unravel_index(np.argmin(tt), tt.shape)
+        dt, wall = tt[k], None
+        if not periodic:
+            for ax in (0, 1):
+                v = vel[:, ax]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    tw = np.where(v > 0, (L - r - pos[:, ax]) / v, np.where(v < 0, (r - pos[:, ax]) / v, np.inf))
+                m = int(np.argmin(tw))
+                if tw[m] < dt:
+                    dt, wall = tw[m], (m, ax)
+            tf = (vel[:, 2] + np.sqrt(vel[:, 2] ** 2 + 2 * g * np.maximum(pos[:, 2] - r, 0.0))) / g
+            m = int(np.argmin(tf))
+            if tf[m] < dt:
+                dt, wall = tf[m], (m, 2)
+        pos += vel * dt
+        if not periodic:
+            pos[:, 2] -= 0.5 * g * dt * dt
+            vel[:, 2] -= g * dt
+        t += dt
+        if wall is None:
+            i, j = iu[k[0]], ju[k[0]]
+            n = (pos[i] - pos[j] + sh[k[1]]) / sig
+            du = np.dot(vel[i] - vel[j], n) * n
+            vel[i] -= du
+            vel[j] += du
+            out.append(((int(i), int(j)), t))
+        else:
+            m, ax = wall
+            vel[m, ax] = -vel[m, ax]
+        if periodic:
+            pos %= L
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", ["periodic", "box"])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_event_loop_matches_brute_force_collision_sequence(scene, seed):
+    """The engine's next 100 pair collisions (pairs and times) are those of a brute-force event
+    loop from the same state. Beyond ~120-240 collisions both codes follow round-off apart (a
+    1e-15 change of the brute force's own velocities diverges as early), so 100 is inside the
+    horizon on which the sequence is exact; one missed or spurious collision breaks it (a
+    crossing that scans no cells fails it after 0-15 collisions)."""
+    if scene == "periodic":
+        N, r, phi = 30, 0.5, 0.1
+        L = (N * (4 / 3) * math.pi * r ** 3 / phi) ** (1 / 3)
+        ph = Physics(N=N, r_p=r, L=L, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0, boundary="periodic")
+        ctrl = RunControl(dt_sample=0.05, seed=seed, T0=1.0)
+    else:
+        ph = Physics(N=100, L=0.03, e_p=1.0, e_w=1.0, drive="static", a=0.0)
+        ctrl = RunControl(dt_sample=1e-3, seed=seed, cell_width=2.4e-3)
+    st = run.make_state(ph, ctrl, Diagnostics(profiles=False))
+    assert st.I[engine.I_NCX] >= 5                         # cell crossings take part
+    run.advance_samples(st, 20 if scene == "periodic" else 300)     # off the lattice first
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    n_cell = st.C[engine.C_CELL]
+    ref = _brute_pair_sequence(st.pos, st.vel, st.now, ph, 100)
+    got = _engine_pair_sequence(st, 100)
+    assert st.C[engine.C_CELL] - n_cell > 100
+    for n, ((pe, te), (pb, tb)) in enumerate(zip(got, ref)):
+        assert pe == pb and te == pytest.approx(tb, rel=1e-9, abs=1e-12), f"collision {n}: {pe} at {te} vs {pb} at {tb}"

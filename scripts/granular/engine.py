@@ -38,9 +38,12 @@ earliest contact, h(t) = z(t) - r_p - a sin(wt) = 0, is found by safe steps: wit
 g + a w^2, h(t+s) >= h + h' s - M s^2/2 > 0 for s below that quadratic's root, so no step can
 pass the first root; near a simple root the steps become Newton steps from below.
 
-An invalid pair event (the partner collided since) is recomputed when it reaches the top;
-after particle i changes course, every neighbour k with an earlier collision with i than its
-own scheduled event is rescheduled (Rapaport's scheme), so no event is ever missed.
+Each pair event lives in the slot of the particle that predicted it: a particle's event is the
+earliest of everything it can meet, so the next collision of the system is always on top (or
+it becomes so when an earlier event of that particle turns out stale). Neighbours are not
+rescheduled (Rapaport's scheme): that gave them events that mostly went stale (0.31 stale
+events per collision at phi = 0.1, now 0.17). An invalid pair event (the partner collided
+since) is recomputed when it reaches the top.
 
 Collision rules (m = 1):
     pair   v1' = v1 - (1+e)/2 [(v1-v2).n] n,  v2' = v2 + (1+e)/2 [(v1-v2).n] n
@@ -646,8 +649,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     face >= 0: i just entered the cell at coordinates scr_k[9:12] through that face; its course is
     unchanged, so its walls, plate and known pairs stand and only the 9 cells that became adjacent
     are scanned.
-    Either way a neighbour j that now meets i before its own scheduled collision is rescheduled
-    with i (Rapaport), so no collision is ever missed."""
+    Neighbours' events are left alone (see the module docstring)."""
     g = P[P_G]
     L = P[P_L]
     r = P[P_R]
@@ -770,7 +772,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                     for q in range(nxc):
                         occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
     # 2) their first particles, fetched together so that the misses overlap instead of queueing
-    #    (tp shares its cache line with pos, vel and cell_next, coll_t the other: run.RECORD)
+    #    (a pair test reads only their first cache line: pos, vel, tp, cell_next, ncoll; RECORD)
     nc = 0
     while occ != 0:
         code = ctz(occ)
@@ -780,7 +782,6 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
         scr_s[nc] = code
         nc += 1
         prefetch(tp, j)
-        prefetch(coll_t, j)
     # 3) the pair tests
     for q in range(nc):
         j = scr_c[q]
@@ -800,14 +801,6 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                 tt = contact_time(t, rx, ry, rz, ux, uy, uz, sig2)
                 if tt < best:
                     best, btype, bpart, bcount = tt, EV_PAIR, j, ncoll[j]
-                # j meets i before its own collision (tt < INF first: a miss, the common case,
-                # never reads j's second cache line)
-                if tt < INF and tt < coll_t[j]:
-                    coll_t[j] = tt
-                    ev_type[j] = EV_PAIR
-                    ev_partner[j] = i
-                    ev_pcount[j] = ncoll[i]
-                    tree_set(j, min(tt, cross_t[j]), ev_t, tree, tree_t, M)
             j = cell_next[j]
 
     coll_t[i] = best

@@ -66,13 +66,15 @@ scenes:
     description: "Fig. 1a: T_i(z), sine drive, reflecting side walls (e_w = 1)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.9, e_w: 1.0}
     diagnostics: {profiles: true, budget: true}
-    control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+    # profiles from 3000 s at least; then on until theta's error is below the release's (6c63be2:
+    # 0.8126 +- 0.0014 in 1a, 0.5014 +- 0.0009 in 1b, i.e. >= 1.66e-3 and >= 1.70e-3 relative)
+    control: {t_sample: 6000.0, min_t_sample: 3000.0, target_rel_err: 1.65e-3, max_cpu_s: 200.0}
 
   fig1b:
     description: "Fig. 1b: T_i(z), sine drive, dissipative side walls (e_p = e_w = 0.95)"
     physics: {drive: sine, f: 72.648, a: 1.0e-3, N: 50, r_p: 1.18e-3, L: 2.265e-2, e_p: 0.95, e_w: 0.95}
     diagnostics: {profiles: true, budget: true}
-    control: {t_sample: 3000.0, target_rel_err: 0.0, max_cpu_s: 200.0}
+    control: {t_sample: 6000.0, min_t_sample: 3000.0, target_rel_err: 1.65e-3, max_cpu_s: 200.0}   # as fig1a
 
   fig2:
     description: "Fig. 2: velocity distributions in the layer 0 < z < 5 mm (fig1a system, f = 30 Hz, L = 4.8 cm)"

@@ -94,11 +94,12 @@ def test_full_config_plan_shares_runs_and_passes_plain_values():
     plan = wf.plan(cfg)
     shared = plan.runs["sine/N50_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"]
     assert shared.scenes == ["fig1a", "fig3", "fig3_inset"]
-    assert shared.control["target_rel_err"] == 0.0            # fig1a runs to its full t_sample ...
+    fig1a = cfg["scenes"]["fig1a"]["control"]
+    assert 0 < shared.control["target_rel_err"] == fig1a["target_rel_err"] < cfg["defaults"]["control"]["target_rel_err"]
+    assert shared.control["min_t_sample"] == fig1a["min_t_sample"]   # the strictest target, not before fig1a's ...
     t_samples = [cfg["defaults"]["control"]["t_sample"]] + [
         cfg["scenes"][s].get("control", {}).get("t_sample", 0.0) for s in shared.scenes]
     assert shared.control["t_sample"] == max(t_samples)       # ... the longest of the sharing scenes'
-    assert cfg["scenes"]["fig1a"]["control"]["target_rel_err"] == 0.0
     assert shared.diagnostics["profiles"] and shared.diagnostics["budget"]   # fig1a/inset need profiles
     n_points = sum(len(s.points) for s in plan.scenes.values())
     assert len(plan.runs) < n_points                          # runs are shared ...

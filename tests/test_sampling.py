@@ -19,9 +19,16 @@ def test_next_evaluation_is_log_spaced_and_sooner_near_the_target():
     assert seq[:7] == [1, 2, 3, 4, 5, 6, 7] and run.MIN_BATCHES in seq
     assert 25 <= len(seq) <= 45                         # ~16 per decade instead of 256 evaluations
     assert run.next_evaluation(100, 0.02, 0.01) == 116    # far from the target: the log spacing
-    assert run.next_evaluation(100, 0.0102, 0.01) == 101  # close to it: the next batch
+    assert run.next_evaluation(20, 0.0102, 0.01) == 21    # close to it: the next batch ...
+    assert run.next_evaluation(100, 0.0102, 0.01) == 100 + 100 // run.EVAL_GAP   # ... or nb / 32 on
     assert run.next_evaluation(10, 0.5, 0.01) == 12       # log spacing (the target is far)
     assert run.next_evaluation(31, 0.5, 0.01) == run.MIN_BATCHES
+    # before min_t_sample (batch 150) a run cannot stop on target: log spacing only, even below it
+    assert run.next_evaluation(100, 0.0102, 0.01, nb_min=150) == 116
+    assert run.next_evaluation(100, 0.008, 0.01, nb_min=150) == 116
+    assert run.next_evaluation(140, 0.008, 0.01, nb_min=150) == 150
+    assert run.next_evaluation(150, 0.0102, 0.01, nb_min=150) == 150 + 150 // run.EVAL_GAP
+    assert run.next_evaluation(640, 0.0102, 0.01) == 640 + 640 // run.EVAL_GAP   # near it: every nb / 32
 
 
 def _ar1(n, rho, rng):

@@ -293,7 +293,7 @@ def test_loose_target_stops_early_with_target():
     assert ds.attrs["sim_time_s"] < 0.5 * 200.0
     assert rel < target and tr[-1] == pytest.approx(rel, rel=1e-12)    # the file records what it achieved
     # ... at the first evaluation that may stop (from batch MIN_BATCHES on; theta's error is
-    # evaluated on run.next_evaluation's schedule, every batch once the target is near)
+    # evaluated on run.next_evaluation's schedule, every nb / EVAL_GAP batches once the target is near)
     may_stop = (ds["trace_sim_time"].values >= run.MIN_BATCHES * 200.0 / run.N_BATCHES * (1 - 1e-9)) \
         & ds["trace_theta_plateau"].values.astype(bool)
     assert may_stop[-1] and np.all(tr[may_stop][:-1] >= target)

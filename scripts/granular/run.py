@@ -270,15 +270,19 @@ SAMPLES_MIN = 4096     # adaptive sampling never takes fewer samples than this o
 
 
 TRACE_PER_DECADE = 16   # theta's error is evaluated at batches spaced this finely in log(batches)
+EVAL_GAP = 32           # ... and near the target at most every 1/32 of the batches done: one costs
+                        # about as much CPU as a batch of sampling (Fig. 1a: 50 ms, a pass over all
+                        # samples), and a stop comes at most 3 % later (1.5 % more precise than needed)
 
 
-def next_evaluation(nb: int, rel: float, target: float) -> int:
+def next_evaluation(nb: int, rel: float, target: float, nb_min: int = 0) -> int:
     """The batch after which theta's error is next evaluated: log-spaced (the error trace), sooner
-    when a target error could be reached (the error falls as 1/sqrt(batches)), and at MIN_BATCHES,
-    the first batch that may stop on target."""
+    when a target error could be reached (the error falls as 1/sqrt(batches)) but not before
+    batch ``nb_min`` (the first past min_t_sample) nor sooner than nb / EVAL_GAP batches on, and
+    at MIN_BATCHES, the first batch that may stop on target."""
     nxt = max(nb + 1, int(math.ceil(nb * 10.0 ** (1.0 / TRACE_PER_DECADE))))
     if target > 0 and math.isfinite(rel) and rel > 0:
-        nxt = min(nxt, max(nb + 1, int(0.9 * nb * (rel / target) ** 2)))
+        nxt = min(nxt, max(nb + max(1, nb // EVAL_GAP), int(0.9 * nb * (rel / target) ** 2), nb_min))
     if nb < MIN_BATCHES:
         nxt = min(nxt, MIN_BATCHES)
     return nxt
@@ -437,8 +441,13 @@ def run_checks(st: State, warm_C=None) -> dict:
 
 
 def _theta(S):
-    txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
-    return stats.ratio_error(txy, S[:, engine.S_TZ])
+    return stats.ratio_error(*_txy_tz(S))
+
+
+def _txy_tz(S):
+    """T_xy and T_z per sample, as contiguous arrays (a column of S is strided: reading it costs
+    as much as reading all of S)."""
+    return 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY]), np.ascontiguousarray(S[:, engine.S_TZ])
 
 
 def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
@@ -494,6 +503,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     spb = max(1, n_total // N_BATCHES)
     nb_max = max(1, n_total // spb)
     S_all = np.zeros((nb_max * spb, engine.NS))
+    txy_all, tz_all = np.zeros(nb_max * spb), np.zeros(nb_max * spb)    # theta's series, filled per batch
     profs = []
     batch_sizes = []
     hist = np.zeros((3, diag.hist_bins + 2))
@@ -504,6 +514,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     n_done = 0
     c_loop = time.process_time()
     next_eval = 1
+    nb_min = math.ceil(ctrl.min_t_sample / (spb * dt) - 1e-9)     # batches before a target stop may count
     for b in range(nb_max):
         prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
         # the first batch takes at least one sample, even when the warm-up used up the budget
@@ -512,6 +523,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
                                 hist=hist, at_least=1 if b == 0 else 0)
         rebase(st, ph)
         cpu += c
+        txy_all[n_done:n_done + k], tz_all[n_done:n_done + k] = _txy_tz(S_all[n_done:n_done + k])
         n_done += k
         nb = b + 1
         batch_sizes.append(k)
@@ -520,10 +532,11 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
         out_of_budget = k < spb or cpu >= budget
         if nb < next_eval and not out_of_budget and nb < nb_max:
             continue                  # theta's error costs O(samples): evaluated on a schedule
-        th, th_err, plateau = _theta(S_all[:n_done]) if n_done >= 8 else (math.nan, math.nan, False)
+        th, th_err, plateau = stats.ratio_error(txy_all[:n_done], tz_all[:n_done]) if n_done >= 8 \
+            else (math.nan, math.nan, False)
         rel = abs(th_err / th) if th else math.nan
         trace.append((n_done * dt, cpu - cpu_warm, rel, th, float(plateau)))
-        next_eval = next_evaluation(nb, rel, ctrl.target_rel_err)
+        next_eval = next_evaluation(nb, rel, ctrl.target_rel_err, nb_min)
         if ctrl.progress_s and time.time() - last_log > ctrl.progress_s:
             last_log = time.time()
             frac = nb / nb_max

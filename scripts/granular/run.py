@@ -309,8 +309,7 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
         return 1, nan, nan, False
-    txy = 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY])
-    tz = S[:, engine.S_TZ]
+    txy, tz = _txy_tz(S)
     r = txy.mean() / tz.mean()
 
     def tau_of(x):                                  # None: not resolved by the warm-up (or constant)

@@ -91,8 +91,10 @@ def decay_time(x, min_span: int = 50):
     (the mean subtracted from a short series biases the autocorrelation low)."""
     x = np.asarray(x, dtype=float)
     n = x.size
+    if n < 2:
+        return None
     dx = x - x.mean()
-    if n < 2 or not np.any(dx):
+    if not np.any(dx):
         return None
     f = np.fft.rfft(dx, 2 * n)
     c = np.fft.irfft(f * np.conj(f), 2 * n)[:n // min_span + 1]

@@ -50,18 +50,24 @@ def _samples(tx, tz):
 @pytest.mark.unit
 def test_sampling_stride_from_the_correlation_time():
     """AR(1) with rho = exp(-dt/tau): the measured tau is the series' own, and the stride is
-    tau_fraction x tau / dt, capped by the collision time with profiles and by t_sample / 4096."""
+    tau_fraction x tau / dt, capped by t_sample / 4096; with profiles, the ticks within a row are
+    at most tau_fraction x the collision time apart."""
     rng = np.random.default_rng(3)
     dt, tau = 1e-3, 0.05
     x = _ar1(200_000, math.exp(-dt / tau), rng)
     S = _samples(1.0 + 0.01 * x, np.full(x.size, 2.0))
     ctrl = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.25)
-    m, t_meas, t_coll, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
-    assert ok and t_meas == pytest.approx(tau, rel=0.15)
-    assert m == int(0.25 * t_meas // dt) and m > 5
-    # with profiles a particle's collision interval (10 particles, 1e5 collisions in 200 s: 0.02 s) caps it
-    m2, *_ = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 1e5, 200.0)
-    assert m2 == int(0.25 * 0.02 // dt) == 5
+    m, k, t_meas, t_coll, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    assert ok and t_meas == pytest.approx(tau, rel=0.15) and t_coll == pytest.approx(0.02)
+    assert m == int(0.25 * t_meas // dt) and m > 5 and k == 1
+    # with profiles a particle's collision interval (10 particles, 1e5 collisions in 200 s: 0.02 s)
+    # sets the ticks: theta's rows stay m dt apart, the ticks m dt / k <= 0.25 x 0.02 s, as few as that allows
+    for diag in (Diagnostics(profiles=True), Diagnostics(hist=True)):
+        m2, k2, *_ = run.sampling_stride(S, dt, ctrl, diag, 10, 1e5, 200.0)
+        assert m2 == m and k2 == math.ceil(m * dt / 5e-3) and k2 > 1
+        assert m * dt / k2 <= 5e-3 < m * dt / (k2 - 1)
+    # ticks never come closer than dt_sample: a collision time below dt leaves one tick per dt
+    assert run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 1e7, 200.0)[:2] == (m, m)
     short = RunControl(dt_sample=dt, t_sample=8.0, tau_fraction=0.25)            # 4096 samples at least
     assert run.sampling_stride(S, dt, short, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     off = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.0)
@@ -81,16 +87,16 @@ def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
     slow, fast = _ar1(n, math.exp(-dt / 0.05), rng), _ar1(n, math.exp(-dt / 0.01), rng)
     S = _samples(1.0 + 0.01 * slow, 2.0 + 0.02 * fast)
     ctrl = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.25)
-    m, t_meas, _, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    m, _, t_meas, _, ok = run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
     assert ok and t_meas == pytest.approx(0.01, rel=0.2)
     assert m == int(0.25 * t_meas // dt) == 2
     # a common slow drift (tau 1e4 s, not resolved in 400 s) cancels in theta: theta's tau is the flag
     drift = 1.0 + 0.05 * _ar1(n, math.exp(-dt / 1e4), rng)
     S2 = _samples(drift * (1.0 + 0.01 * fast), 2.0 * drift)
-    m3, t3, _, ok3 = run.sampling_stride(S2, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
+    m3, _, t3, _, ok3 = run.sampling_stride(S2, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)
     assert ok3 and t3 == pytest.approx(0.01, rel=0.2) and m3 == 2
     only_theta = _samples(1.0 + 0.01 * slow, np.full(n, 2.0))     # a constant T_z sets no bound
-    assert run.sampling_stride(only_theta, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[1] == \
+    assert run.sampling_stride(only_theta, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[2] == \
         pytest.approx(0.05, rel=0.2)
 
 
@@ -121,6 +127,25 @@ def test_set_sample_interval_moves_the_next_sample():
     assert st.P[engine.P_DT] == 4e-3
 
 
+@pytest.mark.unit
+def test_rows_of_S_every_sub_ticks_and_the_profiles_every_tick():
+    """After set_sample_interval(st, dt, 3), a row of S is taken every third tick: 4 rows are 12
+    ticks. The profile counts every particle at every tick (the bins hold the whole gas), and a row
+    sums the energy fluxes over its 3 ticks (their sum over the rows is the counter's)."""
+    ph = Physics(N=10)
+    diag = Diagnostics(profiles=True, budget=True, z_max=1.0)
+    st = run.make_state(ph, RunControl(dt_sample=1e-3, t_sample=1.0), diag)
+    run.advance_samples(st, 5)
+    run.set_sample_interval(st, 2e-3, 3)
+    ks0, n_pl0 = int(st.I[engine.I_KS]), int(st.C[engine.C_PLATE])
+    S, prof, _, _ = run.advance_samples(st, 4)
+    assert int(st.I[engine.I_KS]) - ks0 == 12 and int(st.I[engine.I_SUBK]) == 0
+    assert prof[:, engine.PR_N].sum() == 10 * 12
+    assert S[:, engine.S_NPL].sum() == int(st.C[engine.C_PLATE]) - n_pl0
+    # the last row is at the 12th tick, 24 ms after the last sample at 1 ms intervals (5 ms)
+    assert st.P[engine.P_T0S] + (st.I[engine.I_KS] - 1) * st.P[engine.P_DT] == pytest.approx(5e-3 + 24e-3, abs=1e-12)
+
+
 @pytest.mark.slow
 def test_a_run_records_where_its_time_went_and_its_interval():
     ph = Physics(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3)   # Fig. 1a
@@ -133,6 +158,18 @@ def test_a_run_records_where_its_time_went_and_its_interval():
     assert a["cost_event_loop_cpu_s"] == a["cpu_time_s"]
     assert a["sample_stride"] > 1 and a["dt_sample_used"] == pytest.approx(a["sample_stride"] * 1e-3)
     assert ds["theta"].size == 1 and a["n_samples"] == pytest.approx(200.0 / a["dt_sample_used"], rel=0.02)
+    assert a["dt_profile_used"] == a["dt_sample_used"]             # no profiles: one tick per row
+    # with profiles, theta's rows keep their interval and the profile ticks come every 1/4 of a
+    # particle's time between collisions; n(z) is normalised by the ticks, not the rows
+    prof = run.simulate(ph, RunControl(t_warmup=20.0, t_sample=100.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,
+                                       progress_s=0.0), Diagnostics(profiles=True, z_max=0.5))
+    p = prof.attrs
+    ticks = p["dt_sample_used"] / p["dt_profile_used"]
+    assert p["dt_sample_used"] == a["dt_sample_used"] and ticks == pytest.approx(round(ticks), abs=1e-9) and ticks > 1
+    assert 0.25 * p["collision_interval_warmup_s"] / 2 < p["dt_profile_used"] <= 0.25 * p["collision_interval_warmup_s"]
+    in_range = float(prof["counts"].sum()) / (ph.N * p["n_samples"] * round(ticks))
+    assert in_range > 0.99
+    assert float(prof["n"].sum()) * p["diag_dz"] * ph.L ** 2 / ph.N == pytest.approx(in_range, rel=1e-12)
     short = run.simulate(Physics(N=20), RunControl(t_warmup=2.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
                                                    seed=5, progress_s=0.0), Diagnostics(profiles=False))
     # theta's decay time (~0.15 s) is beyond what 1 s of warm-up samples resolves (1 s / 50): dt_sample stays

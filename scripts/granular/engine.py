@@ -114,7 +114,9 @@ I_HIST = 9
 I_BUDGET = 10
 I_KS = 11        # index of the next sample (global, since sampling started)
 I_PLATE_CAP = 12  # iteration cap of the sine-plate search (MAX_PLATE_ITER; lower only in tests)
-NI = 13
+I_SUB = 13       # sample ticks per row of S: profiles and histograms sample every tick, S every I_SUB
+I_SUBK = 14      # ticks since the last row of S
+NI = 15
 
 # ---- counters C[...] ------------------------------------------------------------------------
 C_EVENTS = 0
@@ -985,7 +987,8 @@ def cell_of_position(x, y, z, P, I):
 # sampling (at regular times, never at events)
 # =============================================================================================
 @kernel
-def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
+def take_sample(t, k, row, pos, vel, tp, P, I, S, acc, prof, hist):
+    """A sample tick at time t: profiles and histograms always; row k of S only if ``row``."""
     N = I[I_N]
     g = P[P_G]
     sx = 0.0
@@ -994,6 +997,13 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
     etot = 0.0
     nzb = I[I_NZB]
     nhb = I[I_NHB]
+    prof_on = I[I_PROF] == 1          # locals: prof's stores could alias I and P for the compiler
+    hist_on = I[I_HIST] == 1
+    zmin = P[P_ZMIN]
+    dz = P[P_DZ]
+    hzlo = P[P_HZLO]
+    hzhi = P[P_HZHI]
+    vm = P[P_HVMAX]
     for i in range(N):
         d = t - tp[i]
         vx = vel[i, 0]
@@ -1007,8 +1017,8 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
         sy += vy2
         sz += vz2
         etot += 0.5 * (vx2 + vy2 + vz2) + g * z
-        if I[I_PROF] == 1:
-            b = int(math.floor((z - P[P_ZMIN]) / P[P_DZ]))
+        if prof_on:
+            b = int(math.floor((z - zmin) / dz))
             if 0 <= b < nzb:
                 prof[b, PR_N] += 1.0
                 prof[b, PR_VX2] += vx2
@@ -1019,8 +1029,7 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
                     prof[b, PR_VX2D] += vx2
                     prof[b, PR_VY2D] += vy2
                     prof[b, PR_VZ2D] += vz2
-        if I[I_HIST] == 1 and P[P_HZLO] <= z < P[P_HZHI]:
-            vm = P[P_HVMAX]
+        if hist_on and hzlo <= z < hzhi:
             for q in range(3):
                 v = vx if q == 0 else (vy if q == 1 else vz)
                 bb = int(math.floor((v + vm) / (2.0 * vm) * nhb))
@@ -1030,6 +1039,8 @@ def take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist):
                     hist[q, nhb + 1] += 1.0      # overflow
                 else:
                     hist[q, bb] += 1.0
+    if not row:
+        return
     S[k, S_TX] = sx / N
     S[k, S_TY] = sy / N
     S[k, S_TZ] = sz / N
@@ -1074,8 +1085,9 @@ def on_records(base, ary, off):
 def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cross_face, ev_type,
                ev_partner, ev_pcount, tree, tree_t, cell_of, cell_head, cell_next, cell_prev, cell_occ,
                plate_t, plate_n, P, I, C, scr_c, scr_s, scr_k, scr_f, S, acc, prof, hist, max_events):
-    """Process events until n_samples more samples have been taken, or max_events events have
-    been processed (so a caller can bound the CPU time of one call); returns the samples taken."""
+    """Process events until n_samples more rows of S have been taken (a row every I[I_SUB] sample
+    ticks), or max_events events have been processed (so a caller can bound the CPU time of one
+    call); returns the rows taken."""
     # every per-slot field is a view into pos's records (run.make_state): index them as such
     if not (on_records(pos, pos, 0) and on_records(pos, vel, R_VEL) and on_records(pos, tp, R_TP)
             and on_records(pos, tlast, R_TLAST) and on_records(pos, ncoll, R_NCOLL)
@@ -1124,8 +1136,12 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
         C[C_EVENTS] += 1
         n_ev += 1
         if s == N:                                     # ---- sample
-            take_sample(t, k, pos, vel, tp, P, I, S, acc, prof, hist)
-            k += 1
+            I[I_SUBK] += 1
+            row = I[I_SUBK] >= I[I_SUB]
+            take_sample(t, k, row, pos, vel, tp, P, I, S, acc, prof, hist)
+            if row:
+                I[I_SUBK] = 0
+                k += 1
             I[I_KS] += 1
             C[C_SAMPLES] += 1
             ev_t[N] = P[P_T0S] + I[I_KS] * P[P_DT]

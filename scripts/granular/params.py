@@ -185,8 +185,8 @@ class RunControl:
     t_sample: float = par(200.0, "s", "maximum sampling time (the simulated-time budget)")
     dt_sample: float = par(1.0e-3, "s", "interval between state samples; with tau_fraction > 0 the finest")
     tau_fraction: float = par(0.0, "1", "> 0: sample every tau_fraction x the shortest correlation time of theta, T_xy and T_z measured in "
-                              "the warm-up (and, with profiles or histograms, x a particle's time between "
-                              "collisions), within dt_sample .. t_sample / 4096; 0: every dt_sample")
+                              "the warm-up, within dt_sample .. t_sample / 4096 (profiles and histograms: ticks in between, "
+                              "at most tau_fraction x a particle's time between collisions apart); 0: every dt_sample")
     target_rel_err: float = par(0.0, "1", "stop once theta's relative error is below this (0 = off)")
     max_cpu_s: float = par(0.0, "s", "CPU budget of the event loop (0 = none)")
     min_t_sample: float = par(0.0, "s", "never stop on target before this much sampling")

@@ -215,7 +215,7 @@ def make_state(ph: Physics, ctrl: RunControl, diag: Diagnostics, T0: float | Non
     I[engine.I_M] = M
     I[engine.I_NZB], I[engine.I_NHB] = diag.n_zbins, diag.hist_bins
     I[engine.I_PROF], I[engine.I_HIST], I[engine.I_BUDGET] = int(diag.profiles), int(diag.hist), int(diag.budget)
-    I[engine.I_KS] = 1
+    I[engine.I_KS], I[engine.I_SUB] = 1, 1
     I[engine.I_PLATE_CAP] = engine.MAX_PLATE_ITER
 
     ix = np.int32                   # indices (particles, slots, cells, kinds): half the cache footprint
@@ -288,27 +288,30 @@ def next_evaluation(nb: int, rel: float, target: float, nb_min: int = 0) -> int:
     return nxt
 
 
-def set_sample_interval(st: State, dt: float):
-    """Sample every dt from the last sample on (the next sample at last + dt)."""
+def set_sample_interval(st: State, dt: float, sub: int = 1):
+    """Sample ticks every dt from the last tick on (the next at last + dt), a row of S every
+    ``sub`` ticks. Call it between rows (as after any advance_samples)."""
     last = st.P[engine.P_T0S] + (st.I[engine.I_KS] - 1) * st.P[engine.P_DT]
     st.P[engine.P_T0S], st.P[engine.P_DT], st.I[engine.I_KS] = last, dt, 1
+    st.I[engine.I_SUB], st.I[engine.I_SUBK] = sub, 0
     st.ev_t[st.N] = last + dt
     engine.tree_update(st.N, st.ev_t, st.tree, st.tree_t, st.I[engine.I_M])
 
 
 def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int, collisions: float, t: float):
-    """Samples to skip (an integer m >= 1: sample every m dt) from warm-up samples ``S`` (every dt,
-    over t s, with ``collisions`` particle collisions counted in it; pairs count twice).
+    """Sampling strides from warm-up samples ``S`` (every dt, over t s, with ``collisions`` particle
+    collisions counted in it; pairs count twice): S's rows every m dt, and k profile and histogram
+    ticks per row (every m dt / k, at least dt apart).
 
     theta, T_xy and T_z are needed only every tau_fraction x their correlation time tau, the 1/e
     decay time of their autocorrelation (stats.decay_time), the smallest of the three: sampling an
     exponentially correlated series every Delta costs coth(Delta / 2 tau) Delta / 2 tau - 1 of the
     variance, 0.5 % at Delta = tau / 4. Profiles and histograms resample a particle only once it
-    has collided, so with them the interval is also at most tau_fraction x a particle's mean time
-    between collisions. Returns (m, tau, collision interval, whether theta's tau was measured)."""
+    has collided, so their ticks are at most tau_fraction x a particle's mean time between
+    collisions apart. Returns (m, k, tau, collision interval, whether theta's tau was measured)."""
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
-        return 1, nan, nan, False
+        return 1, 1, nan, nan, False
     txy, tz = _txy_tz(S)
     r = txy.mean() / tz.mean()
 
@@ -318,15 +321,15 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
 
     tau_theta = tau_of((txy - r * tz) / tz.mean())
     if tau_theta is None:
-        return 1, nan, nan, False                   # too short a warm-up to measure theta's tau: keep dt
+        return 1, 1, nan, nan, False                # too short a warm-up to measure theta's tau: keep dt
     # a T whose decay the warm-up does not resolve has the longer tau and sets no bound
     tau = min([tau_theta] + [t for t in (tau_of(txy / txy.mean()), tau_of(tz / tz.mean())) if t is not None])
-    want = ctrl.tau_fraction * tau
+    m = max(1, int(min(ctrl.tau_fraction * tau, ctrl.t_sample / SAMPLES_MIN) // dt))
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
+    k = 1
     if diag.profiles or diag.hist:
-        want = min(want, ctrl.tau_fraction * t_coll)
-    want = min(want, ctrl.t_sample / SAMPLES_MIN)
-    return max(1, int(want // dt)), tau, t_coll, True
+        k = min(m, math.ceil(m * dt / (ctrl.tau_fraction * t_coll)))
+    return m, k, tau, t_coll, True
 
 
 def _buffers(st: State, n: int, S, prof, hist):
@@ -483,17 +486,17 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     warmup_complete = done >= n_warm
     if not warmup_complete:
         log(f"warm-up stopped by max_cpu_s after {done * dt:.4g} of {ctrl.t_warmup:g} s")
-    stride, tau, t_coll, tau_ok = 1, math.nan, math.nan, False
+    stride, ticks, tau, t_coll, tau_ok = 1, 1, math.nan, math.nan, False
     if S_warm.size and warmup_complete and C_half is not None:
         half = S_warm[n_warm // 2:done]
         coll = float(2 * (st.C[engine.C_PP] - C_half[engine.C_PP]) + (st.C[engine.C_WALL] - C_half[engine.C_WALL])
                      + (st.C[engine.C_PLATE] - C_half[engine.C_PLATE]))
-        stride, tau, t_coll, tau_ok = sampling_stride(half, dt, ctrl, diag, ph.N, coll, half.shape[0] * dt)
+        stride, ticks, tau, t_coll, tau_ok = sampling_stride(half, dt, ctrl, diag, ph.N, coll, half.shape[0] * dt)
         if stride > 1:
             dt = stride * ctrl.dt_sample
-            set_sample_interval(st, dt)
-        log(f"sampling every {dt:.4g} s (the shortest correlation time of theta, T_xy, T_z in the warm-up {tau:.3g} s, "
-            f"a particle's time between collisions {t_coll:.3g} s)")
+            set_sample_interval(st, dt / ticks, ticks)
+        log(f"sampling every {dt:.4g} s, profiles every {dt / ticks:.4g} s (the shortest correlation "
+            f"time of theta, T_xy, T_z in the warm-up {tau:.3g} s, a particle's time between collisions {t_coll:.3g} s)")
     warm_C = st.C.copy()
     st.C[:] = 0
     E_start = _energy(st)
@@ -504,7 +507,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     S_all = np.zeros((nb_max * spb, engine.NS))
     txy_all, tz_all = np.zeros(nb_max * spb), np.zeros(nb_max * spb)    # theta's series, filled per batch
     profs = []
-    batch_sizes = []
+    batch_ticks = []                # profile ticks per batch (`ticks` per row)
     hist = np.zeros((3, diag.hist_bins + 2))
     cpu = cpu_warm
     trace = []
@@ -516,6 +519,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     nb_min = math.ceil(ctrl.min_t_sample / (spb * dt) - 1e-9)     # batches before a target stop may count
     for b in range(nb_max):
         prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
+        ks0 = int(st.I[engine.I_KS])
         # the first batch takes at least one sample, even when the warm-up used up the budget
         # (such a run is flagged: warmup_complete = 0, steady_state = 0)
         k, c = advance_budgeted(st, spb, max(budget - cpu, 0.0), S=S_all[n_done:n_done + spb], prof=prof,
@@ -525,7 +529,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
         txy_all[n_done:n_done + k], tz_all[n_done:n_done + k] = _txy_tz(S_all[n_done:n_done + k])
         n_done += k
         nb = b + 1
-        batch_sizes.append(k)
+        batch_ticks.append(int(st.I[engine.I_KS]) - ks0)
         if diag.profiles:
             profs.append(prof)
         out_of_budget = k < spb or cpu >= budget
@@ -559,10 +563,11 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     t_s = S_all.shape[0] * dt
     wall = time.time() - wall0
     c_analysis = time.process_time()
-    ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_sizes), hist, t_s, cpu - cpu_warm, wall,
+    ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_ticks), hist, t_s, cpu - cpu_warm, wall,
                   trace, stop_reason, E_start, warm_C, xr, provenance, dt)
     c_analysis = time.process_time() - c_analysis
-    ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), tau_warmup_s=float(tau),
+    ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), dt_profile_used=float(dt / ticks),
+                    tau_warmup_s=float(tau),
                     tau_theta_measured=int(tau_ok), collision_interval_warmup_s=float(t_coll))
     # where the CPU time of the run went (the job's start, imports and writing: scripts/simulate.py)
     ds.attrs.update(cost_jit_cpu_s=float(c_jit), cost_setup_cpu_s=float(c_setup),
@@ -604,7 +609,7 @@ def _energy(st: State) -> float:
     return float(0.5 * (st.vel ** 2).sum() + g * st.pos[:, 2].sum())
 
 
-def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, trace, stop_reason, E_start,
+def _dataset(ph, ctrl, diag, st, S, profs, batch_ticks, hist, t_s, cpu, wall, trace, stop_reason, E_start,
              warm_C, xr, provenance, dt):
     data = {}
     th, th_err, th_plateau = _theta(S)
@@ -635,7 +640,7 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_sizes, hist, t_s, cpu, wall, tr
         nb = pr.shape[0]
         z = diag.z_min + (np.arange(diag.n_zbins) + 0.5) * diag.dz
         ds = ds.assign_coords(z=z)
-        nsb = batch_sizes[:nb].astype(float)[:, None]          # samples per batch (last may be short)
+        nsb = batch_ticks[:nb].astype(float)[:, None]          # profile ticks per batch (last may be short)
         # n(z) = counts / (samples L^2 dz), with its batch-means error
         m, e = stats.batch_ratio(pr[:, :, engine.PR_N], np.broadcast_to(nsb * ph.L ** 2 * diag.dz, pr.shape[:2]))
         ds["n"] = ("z", m)

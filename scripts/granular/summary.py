@@ -131,7 +131,7 @@ def layer_independent_samples(scene):
     """Independent velocities in the histogram layer, estimated as the pair collisions' velocity
     renewals there: 2 N_pp times the layer's share of particle-samples (elastic wall reflections
     and plate hits do not renew v_x^2, v_y^2, so they are left out: the estimate errs towards a
-    larger error). The samples (every dt_sample) are correlated between collisions, so
+    larger error). The samples (every profile tick) are correlated between collisions, so
     hist_samples itself would make the kurtosis error far too small. nan without the counts."""
     if scene is None:
         return math.nan
@@ -141,7 +141,7 @@ def layer_independent_samples(scene):
         if k in sc.variables:
             return float(sc[k])
         return float(sc.attrs[k]) if k in sc.attrs else math.nan
-    dt = get("dt_sample_used") if math.isfinite(get("dt_sample_used")) else get("dt_sample")
+    dt = next((x for x in (get("dt_profile_used"), get("dt_sample_used"), get("dt_sample")) if math.isfinite(x)), math.nan)
     share = get("hist_samples") / (get("N") * get("sim_time_s") / dt)
     n = min(get("hist_samples"), 2.0 * get("n_collisions_pp") * share)
     return float(n) if math.isfinite(n) else math.nan

@@ -213,7 +213,7 @@ $defs:
       t_sample: {type: number, exclusiveMinimum: 0, description: "maximum sampling time (the simulated-time budget) [s] (default 200.0)"}
       dt_sample: {type: number, exclusiveMinimum: 0, description: "interval between state samples; with tau_fraction > 0 the finest [s] (default 0.001)"}
       tau_fraction:
-        description: "> 0: sample every tau_fraction x the shortest correlation time of theta, T_xy and T_z measured in the warm-up (and, with profiles or histograms, x a particle's time between collisions), within dt_sample .. t_sample / 4096; 0: every dt_sample [1] (default 0.0)"
+        description: "> 0: sample every tau_fraction x the shortest correlation time of theta, T_xy and T_z measured in the warm-up, within dt_sample .. t_sample / 4096 (profiles and histograms: ticks in between, at most tau_fraction x a particle's time between collisions apart); 0: every dt_sample [1] (default 0.0)"
         type: number
         minimum: 0
         maximum: 1

@@ -17,12 +17,30 @@ folder of the script it runs.
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# A job's start-up (imports, numba's cache) makes ~1e6 Python objects that live to its end, and the
+# cyclic collector's passes over them cost ~0.5 CPU s per job (Fig. 1a's simulate job, 6 pairs
+# interleaved: 2.42 -> 1.92 s at t_sample = 10 s). It is off until run() starts the rule's work.
+gc.disable()
+
+# The thread counts Snakemake sets for a job with threads: 1 (snakemake/shell.py). Without them,
+# OpenBLAS's threads spin on a second core after each np.dot of the error analysis (a Fig. 1a job
+# of 6c63be2 used 28 CPU s instead of 16).
+ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "GOTO_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}
+
+
+def one_thread():
+    """Default every BLAS/OpenMP thread count to 1, as Snakemake does; call before numpy loads."""
+    for k, v in ONE_THREAD.items():
+        os.environ.setdefault(k, v)
 
 
 class log_to:
@@ -91,11 +109,16 @@ def mock_snakemake(rule: str, configfile=None, **wildcards):
     return smk
 
 
-def run(main, rule: str, cli=None, **wildcards):
+def run(main, rule: str, cli=None, collect=True, **wildcards):
     """Call ``main(snakemake, log)`` with Snakemake's object, or else ``cli()`` (a user tool's
     command line; its return value is the exit code), or else the mock of ``rule`` for the
-    wildcards given here and as ``name=value`` arguments (``configfile=`` and ``rule=`` among them)."""
+    wildcards given here and as ``name=value`` arguments (``configfile=`` and ``rule=`` among them).
+    The objects of the start-up are frozen and the cyclic garbage collector is switched back on,
+    unless ``collect`` is False (a job that makes few Python objects: it stays off)."""
     import __main__
+    if collect:
+        gc.freeze()
+        gc.enable()
     smk = getattr(__main__, "snakemake", None)
     if smk is None and cli is not None:
         sys.exit(cli())

@@ -6,7 +6,7 @@
 
 Each run of the plan of config.yaml (physics, merged control and diagnostics, as the workflow
 passes them) is simulated by ``scripts/simulate.py`` of both trees, interleaved (A, B, A, B, ...),
-each job in a fresh process. Reported per run and tree: the job's CPU seconds (the process and
+each job in a fresh process with one BLAS thread, as under Snakemake. Reported per run and tree: the job's CPU seconds (the process and
 its children, start-up included), theta's relative error, and the figure of merit
 err x sqrt(CPU s), which does not depend on the run length; the ratio base / this tree is the gain.
 Settings the base tree does not know (e.g. tau_fraction) are left out of its command line.
@@ -25,6 +25,8 @@ import tempfile
 from pathlib import Path
 
 import yaml
+
+from _helpers import ONE_THREAD
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -52,7 +54,7 @@ def run_job(tree: Path, args, cache: str):
         out = Path(d) / "run.nc"
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run([sys.executable, str(tree / "scripts/simulate.py"), *args, "--progress-s=0", f"--out={out}"],
-                       check=True, capture_output=True, env={**os.environ, "NUMBA_CACHE_DIR": cache})
+                       check=True, capture_output=True, env={**os.environ, **ONE_THREAD, "NUMBA_CACHE_DIR": cache})
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         with xr.open_dataset(out) as ds:
@@ -90,7 +92,7 @@ def main(argv=None):
             cpu = statistics.median(x[0] for x in r)
             rel = statistics.median(abs(x[2] / x[1]) for x in r)
             res[key][name] = {"cpu_s": cpu, "theta_rel_err": rel, "merit": rel * math.sqrt(cpu),
-                              "dt_sample_used": r[0][3], "repeats": len(r)}
+                              "dt_sample_used": r[0][3], "repeats": len(r), "cpu_s_each": [x[0] for x in r]}
         res[key]["merit_gain"] = res[key]["base"]["merit"] / res[key]["this"]["merit"]
         res[key]["cpu_ratio"] = res[key]["base"]["cpu_s"] / res[key]["this"]["cpu_s"]
         print(f"{key}: base {res[key]['base']['cpu_s']:.2f} CPU s, rel err {res[key]['base']['theta_rel_err']:.2e}; "
@@ -110,7 +112,7 @@ def markdown(res, base, repeats) -> str:
         return r.stdout.strip() or "?"
     lines = ["# Precision per CPU second", "",
              f"`python scripts/bench_precision.py --base <worktree of {commit(base)}>` at {commit(HERE)}: each run "
-             f"of config.yaml as a whole simulate job (a fresh process, start-up included), base and this tree "
+             f"of config.yaml as a whole simulate job (a fresh process with one BLAS thread, start-up included), base and this tree "
              f"interleaved, median of {repeats}. Figure of merit: theta's relative error x sqrt(job CPU s), "
              "independent of the run length; gain = base / this.", "",
              "| run | base CPU s | base rel. err | this CPU s | this rel. err | sampling interval [s] | merit gain | CPU ratio |",

@@ -18,7 +18,9 @@ import argparse  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 
-from _helpers import log_to, run  # noqa: E402
+from _helpers import log_to, one_thread, run  # noqa: E402
+
+one_thread()                                        # before numpy: a job uses one core
 from granular.io import write_netcdf  # noqa: E402
 from granular.params import (BOUNDARIES, DRIVES, Diagnostics, ParameterError, Physics, RunControl,  # noqa: E402
                              build, derive_seed, describe, help_text, spec)
@@ -161,4 +163,4 @@ def rule_main(snakemake, log) -> None:
 
 
 if __name__ == "__main__":
-    run(rule_main, "simulate", cli=main)
+    run(rule_main, "simulate", cli=main, collect=False)    # its work makes numpy arrays, few Python objects

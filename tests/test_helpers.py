@@ -1,6 +1,7 @@
 """scripts/_helpers.py: the mock of a rule's ``snakemake`` object is the job Snakemake plans."""
 import os
 import subprocess
+import sys
 
 import pytest
 
@@ -71,3 +72,27 @@ def test_compare_results_finds_every_kind_of_difference(tmp_path):
                                                                       "runs/a.nc: only in the first tree",
                                                                       "s.csv: only in the first tree"]
     assert cr.main([str(a), str(tmp_path / "nope")]) == 2
+
+
+@pytest.mark.unit
+def test_the_collector_is_off_during_start_up_and_back_on_for_the_work():
+    """Importing _helpers switches the cyclic collector off (the start-up's objects live to the
+    end); run() freezes them and switches it back on, unless collect=False (the simulate job)."""
+    code = """
+import gc, sys
+sys.path.insert(0, 'scripts')
+assert gc.isenabled()
+import _helpers
+print(gc.isenabled())
+def main():
+    print(gc.isenabled(), gc.get_freeze_count() > 0)
+    return 0
+try:
+    _helpers.run(None, 'x', cli=main, collect=COLLECT)
+except SystemExit:
+    pass
+"""
+    for collect, want in ((True, "False\nTrue True\n"), (False, "False\nFalse False\n")):
+        out = subprocess.run([sys.executable, "-c", code.replace("COLLECT", str(collect))], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout
+        assert out == want, (collect, out)

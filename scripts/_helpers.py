@@ -27,8 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # A job's start-up (imports, numba's cache) makes ~1e6 Python objects that live to its end, and the
 # cyclic collector's passes over them cost ~0.5 CPU s per job (Fig. 1a's simulate job, 6 pairs
-# interleaved: 2.42 -> 1.92 s at t_sample = 10 s). It is off until run() starts the rule's work.
-gc.disable()
+# interleaved: 2.42 -> 1.92 s at t_sample = 10 s). It is off until run() starts the rule's work;
+# a test session that imports this module keeps its collector.
+if "pytest" not in sys.modules:
+    gc.disable()
 
 # The thread counts Snakemake sets for a job with threads: 1 (snakemake/shell.py). Without them,
 # OpenBLAS's threads spin on a second core after each np.dot of the error analysis (a Fig. 1a job

@@ -77,7 +77,8 @@ def test_compare_results_finds_every_kind_of_difference(tmp_path):
 @pytest.mark.unit
 def test_the_collector_is_off_during_start_up_and_back_on_for_the_work():
     """Importing _helpers switches the cyclic collector off (the start-up's objects live to the
-    end); run() freezes them and switches it back on, unless collect=False (the simulate job)."""
+    end); run() freezes them and switches it back on, unless collect=False (the simulate job). A
+    process that has imported pytest keeps it."""
     code = """
 import gc, sys
 sys.path.insert(0, 'scripts')
@@ -96,3 +97,6 @@ except SystemExit:
         out = subprocess.run([sys.executable, "-c", code.replace("COLLECT", str(collect))], cwd=ROOT,
                              capture_output=True, text=True, check=True).stdout
         assert out == want, (collect, out)
+    in_tests = subprocess.run([sys.executable, "-c", "import gc, sys; sys.path.insert(0, 'scripts'); import pytest, "
+                               "_helpers; print(gc.isenabled())"], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert in_tests.stdout == "True\n"                # a test session keeps its collector

@@ -72,6 +72,11 @@ def test_sampling_stride_from_the_correlation_time():
     assert run.sampling_stride(S, dt, short, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     off = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.0)
     assert run.sampling_stride(S, dt, off, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
+    # a warm-up too short for theta's decay (tau 2 s, 10 s of samples: 200 lags looked at) bounds tau
+    # from below by 0.2 s; the stride is 1/4 of that, and the tau is flagged as not measured
+    slow = _samples(1.0 + 0.01 * _ar1(10_000, math.exp(-dt / 2.0), rng), np.full(10_000, 2.0))
+    m4, k4, t4, _, ok4 = run.sampling_stride(slow, dt, ctrl, Diagnostics(profiles=False), 10, 5e3, 10.0)
+    assert (m4, k4, t4, ok4) == (50, 1, pytest.approx(0.2), False)
     white = _samples(1.0 + 0.01 * rng.standard_normal(200_000), np.full(200_000, 2.0))
     assert run.sampling_stride(white, dt, ctrl, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     with pytest.raises(ParameterError, match="tau_fraction"):
@@ -103,13 +108,17 @@ def test_sampling_stride_serves_the_fastest_of_theta_T_xy_and_T_z():
 @pytest.mark.unit
 def test_decay_time_is_the_1_over_e_lag_and_needs_50_of_them():
     """AR(1) with rho = exp(-1/k): the autocorrelation falls to 1/e at lag k; a series shorter than
-    50 such lags, a constant one and a drift slower than the series give None."""
+    50 such lags, a constant one and a drift slower than the series give None, or with bound=True
+    (but for the constant one) the lower bound n / 50 lags."""
     rng = np.random.default_rng(11)
     for k in (1.5, 5.0, 40.0):
         ks = [stats.decay_time(_ar1(100_000, math.exp(-1.0 / k), rng)) for _ in range(4)]
         assert np.mean(ks) == pytest.approx(k, rel=0.08), (k, ks)
-    assert stats.decay_time(_ar1(1500, math.exp(-1.0 / 40.0), rng)) is None       # 1500 < 50 x 40
+    slow = _ar1(1500, math.exp(-1.0 / 40.0), rng)
+    assert stats.decay_time(slow) is None                                          # 1500 < 50 x 40
+    assert stats.decay_time(slow, bound=True) == 30.0                             # at least 1500 / 50 lags
     assert stats.decay_time(np.full(1000, 3.0)) is None
+    assert stats.decay_time(np.full(1000, 3.0), bound=True) is None               # no information
     assert stats.decay_time(_ar1(100_000, math.exp(-1e-6), rng)) is None
     white = stats.decay_time(rng.standard_normal(10_000))
     assert 0.5 < white < 0.75                   # below 1/e within the first lag: interpolated 1 - 1/e
@@ -172,5 +181,7 @@ def test_a_run_records_where_its_time_went_and_its_interval():
     assert float(prof["n"].sum()) * p["diag_dz"] * ph.L ** 2 / ph.N == pytest.approx(in_range, rel=1e-12)
     short = run.simulate(Physics(N=20), RunControl(t_warmup=2.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25,
                                                    seed=5, progress_s=0.0), Diagnostics(profiles=False))
-    # theta's decay time (~0.15 s) is beyond what 1 s of warm-up samples resolves (1 s / 50): dt_sample stays
-    assert short.attrs["sample_stride"] == 1 and not short.attrs["tau_theta_measured"]
+    # theta's decay time (~0.15 s) is beyond what 1 s of warm-up samples resolves (1000 samples / 50 =
+    # 20 lags): tau is at least 0.02 s, and the stride is 1/4 of that bound
+    assert not short.attrs["tau_theta_measured"] and short.attrs["tau_warmup_s"] == pytest.approx(0.02)
+    assert short.attrs["sample_stride"] == 5

@@ -308,7 +308,9 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     exponentially correlated series every Delta costs coth(Delta / 2 tau) Delta / 2 tau - 1 of the
     variance, 0.5 % at Delta = tau / 4. Profiles and histograms resample a particle only once it
     has collided, so their ticks are at most tau_fraction x a particle's mean time between
-    collisions apart. Returns (m, k, tau, collision interval, whether theta's tau was measured)."""
+    collisions apart. theta's tau, when the warm-up is too short to resolve its decay, is the lower
+    bound stats.decay_time gives then. Returns (m, k, tau, collision interval, whether theta's tau
+    was measured rather than bounded)."""
     nan = math.nan
     if ctrl.tau_fraction <= 0 or S.shape[0] < 64:
         return 1, 1, nan, nan, False
@@ -319,9 +321,13 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
         k = stats.decay_time(x)
         return None if k is None else k * dt
 
-    tau_theta = tau_of((txy - r * tz) / tz.mean())
-    if tau_theta is None:
-        return 1, 1, nan, nan, False                # too short a warm-up to measure theta's tau: keep dt
+    theta = (txy - r * tz) / tz.mean()
+    tau_theta, measured = tau_of(theta), True
+    if tau_theta is None:                           # decays too slowly for the warm-up: at least ...
+        lags = stats.decay_time(theta, bound=True)
+        if lags is None:
+            return 1, 1, nan, nan, False            # a constant series: keep dt
+        tau_theta, measured = lags * dt, False
     # a T whose decay the warm-up does not resolve has the longer tau and sets no bound
     tau = min([tau_theta] + [t for t in (tau_of(txy / txy.mean()), tau_of(tz / tz.mean())) if t is not None])
     m = max(1, int(min(ctrl.tau_fraction * tau, ctrl.t_sample / SAMPLES_MIN) // dt))
@@ -329,7 +335,7 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     k = 1
     if diag.profiles or diag.hist:
         k = min(m, math.ceil(m * dt / (ctrl.tau_fraction * t_coll)))
-    return m, k, tau, t_coll, True
+    return m, k, tau, t_coll, measured
 
 
 def _buffers(st: State, n: int, S, prof, hist):
@@ -496,7 +502,8 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
             dt = stride * ctrl.dt_sample
             set_sample_interval(st, dt / ticks, ticks)
         log(f"sampling every {dt:.4g} s, profiles every {dt / ticks:.4g} s (the shortest correlation "
-            f"time of theta, T_xy, T_z in the warm-up {tau:.3g} s, a particle's time between collisions {t_coll:.3g} s)")
+            f"time of theta, T_xy, T_z in the warm-up {'' if tau_ok else 'at least '}{tau:.3g} s, a particle's time "
+            f"between collisions {t_coll:.3g} s)")
     warm_C = st.C.copy()
     st.C[:] = 0
     E_start = _energy(st)

@@ -83,12 +83,14 @@ def _chi2_quantiles(p: float, d: int):
     return 2.0 * gammaincinv(k / 2.0, p)
 
 
-def decay_time(x, min_span: int = 50):
+def decay_time(x, min_span: int = 50, bound: bool = False):
     """Lag, in samples (interpolated), at which the autocorrelation of ``x`` first falls below 1/e:
     for an exponential autocorrelation it is the integrated correlation time; for the MD series it
     is their short-time decay, the one that sets the cost of sampling less often (MODEL.md,
     "Sampling interval"). ``None`` for a constant series or one shorter than ``min_span`` such lags
-    (the mean subtracted from a short series biases the autocorrelation low)."""
+    (the mean subtracted from a short series biases the autocorrelation low). With ``bound``, a
+    series whose autocorrelation stays above 1/e over the n / min_span lags looked at gives that
+    number of lags instead: a lower bound (the low bias only makes it smaller)."""
     x = np.asarray(x, dtype=float)
     n = x.size
     if n < 2:
@@ -101,7 +103,7 @@ def decay_time(x, min_span: int = 50):
     rho = c / c[0]
     below = np.flatnonzero(rho < math.exp(-1.0))
     if below.size == 0:
-        return None
+        return float(n // min_span) if bound else None
     k = int(below[0])
     return float(k - 1 + (rho[k - 1] - math.exp(-1.0)) / (rho[k - 1] - rho[k]))
 

@@ -108,8 +108,13 @@ def main(argv=None):
 
 def markdown(res, base, repeats) -> str:
     def commit(tree):
-        r = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-        return r.stdout.strip() or "?"
+        """The tree's commit: a worktree's HEAD, or the name of a bench_engine export (results/.bench_engine/<sha>)."""
+        tree = Path(tree).resolve()
+        top = subprocess.run(["git", "-C", str(tree), "rev-parse", "--show-toplevel"], capture_output=True, text=True)
+        if top.stdout.strip() and Path(top.stdout.strip()).resolve() == tree:
+            r = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+            return r.stdout.strip() or "?"
+        return tree.name[:7] if len(tree.name) == 40 and all(c in "0123456789abcdef" for c in tree.name) else "?"
     lines = ["# Precision per CPU second", "",
              f"`python scripts/bench_precision.py --base <worktree of {commit(base)}>` at {commit(HERE)}: each run "
              f"of config.yaml as a whole simulate job (a fresh process with one BLAS thread, start-up included), base and this tree "

@@ -44,7 +44,7 @@ rule simulate:
         "simulate"  # cluster only: profiles/slurm submits several runs per SLURM job
     threads: 1
     resources:
-        mem_mb=1300,  # 2 x the measured peak (COST.json: 639 MB, 5400 s of samples every 2 ms)
+        mem_mb=1000,  # the default: 3.4 x the measured peak (COST.json: 294 MB; 639 MB while the profiles held theta to 2 ms)
         runtime=lambda w: wf.runtime_minutes(run_of(w).control),
     conda:
         "../envs/environment.yaml"

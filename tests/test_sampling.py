@@ -68,6 +68,8 @@ def test_sampling_stride_from_the_correlation_time():
         assert m * dt / k2 <= 5e-3 < m * dt / (k2 - 1)
     # ticks never come closer than dt_sample: a collision time below dt leaves one tick per dt
     assert run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 1e7, 200.0)[:2] == (m, m)
+    # no collision in the warm-up (t_coll infinite): one tick per row
+    assert run.sampling_stride(S, dt, ctrl, Diagnostics(profiles=True), 10, 0.0, 200.0)[:2] == (m, 1)
     short = RunControl(dt_sample=dt, t_sample=8.0, tau_fraction=0.25)            # 4096 samples at least
     assert run.sampling_stride(S, dt, short, Diagnostics(profiles=False), 10, 1e5, 200.0)[0] == 1
     off = RunControl(dt_sample=dt, t_sample=1e4, tau_fraction=0.0)

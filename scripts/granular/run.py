@@ -334,7 +334,7 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
     t_coll = n_particles * t / collisions if collisions > 0 else math.inf
     k = 1
     if diag.profiles or diag.hist:
-        k = min(m, math.ceil(m * dt / (ctrl.tau_fraction * t_coll)))
+        k = max(1, min(m, math.ceil(m * dt / (ctrl.tau_fraction * t_coll))))    # no collision: 1 tick
     return m, k, tau, t_coll, measured
 
 

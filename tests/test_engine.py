@@ -860,3 +860,98 @@ def test_event_loop_matches_brute_force_collision_sequence(scene, seed):
     assert st.C[engine.C_CELL] - n_cell > 100
     for n, ((pe, te), (pb, tb)) in enumerate(zip(got, ref)):
         assert pe == pb and te == pytest.approx(tb, rel=1e-9, abs=1e-12), f"collision {n}: {pe} at {te} vs {pb} at {tb}"
+
+
+def _engine_event_sequence(st, n):
+    """(kind, particles, time) of the engine's next n pair, side-wall and plate collisions."""
+    S = np.zeros((1, engine.NS))
+    prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
+    hist = np.zeros((3, int(st.I[engine.I_NHB]) + 2))
+    out = []
+    while len(out) < n:
+        nc, c = st.ncoll.copy(), st.C.copy()
+        run.advance_events(st, 1, 1, S, prof, hist)
+        d = [int(i) for i in np.flatnonzero(st.ncoll != nc)]
+        if st.C[engine.C_PP] != c[engine.C_PP]:
+            out.append(("pair", tuple(d), float(st.tp[d[0]])))
+        elif st.C[engine.C_WALL] != c[engine.C_WALL]:
+            out.append(("wall", tuple(d), float(st.tlast[d[0]])))     # (a wall does not advance i)
+        elif st.C[engine.C_PLATE] != c[engine.C_PLATE]:
+            out.append(("plate", tuple(d), float(st.tp[d[0]])))
+    return out
+
+
+def _brute_event_sequence(pos, vel, t, ph, ctrl, P, n):
+    """The same from an O(N^2) elastic event loop over a sine plate that recomputes every pair,
+    wall and plate time after every event (the plate's from engine.plate_time_sine, which the
+    tests above check against brute force): no cells, no calendar, no cached or skipped search."""
+    pos, vel = pos.copy(), vel.copy()
+    sig, L, r, g = 2 * ph.r_p, ph.L, ph.r_p, ph.g
+    a, w = P[engine.P_A], P[engine.P_OMEGA]
+    iu, ju = np.triu_indices(len(pos), 1)
+    out = []
+    while len(out) < n:
+        rr, uu = pos[iu] - pos[ju], vel[iu] - vel[ju]
+        b, u2, c = (rr * uu).sum(-1), (uu * uu).sum(-1), (rr * rr).sum(-1) - sig * sig
+        disc = b * b - u2 * c
+        ok = (b < 0) & (disc >= 0)
+        tt = np.where(ok, c / (-b + np.sqrt(np.where(ok, disc, 0.0))), np.inf)
+        k = int(np.argmin(tt))
+        dt, ev = tt[k], ("pair", k)
+        for ax in (0, 1):
+            v = vel[:, ax]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tw = np.where(v > 0, (L - r - pos[:, ax]) / v, np.where(v < 0, (r - pos[:, ax]) / v, np.inf))
+            m = int(np.argmin(tw))
+            if tw[m] < dt:
+                dt, ev = tw[m], ("wall", m, ax)
+        for m in range(len(pos)):
+            tpl = engine.plate_time_sine(pos[m, 2], vel[m, 2], t, P, engine.MAX_PLATE_ITER)[0] - t
+            if tpl < dt:
+                dt, ev = tpl, ("plate", m)
+        pos += vel * dt
+        pos[:, 2] -= 0.5 * g * dt * dt
+        vel[:, 2] -= g * dt
+        t += dt
+        if ev[0] == "pair":
+            i, j = iu[ev[1]], ju[ev[1]]
+            nn = (pos[i] - pos[j]) / sig
+            du = np.dot(vel[i] - vel[j], nn) * nn
+            vel[i] -= du
+            vel[j] += du
+            out.append(("pair", (int(i), int(j)), t))
+        elif ev[0] == "wall":
+            vel[ev[1], ev[2]] *= -1.0
+            out.append(("wall", (ev[1],), t))
+        else:
+            m = ev[1]
+            vb = a * w * math.cos(w * t)
+            v1 = 2.0 * vb - vel[m, 2]                     # elastic in the plate frame
+            vel[m, 2] = max(v1, vb + ctrl.v_stick)
+            pos[m, 2] = r + a * math.sin(w * t)
+            out.append(("plate", (m,), t))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_event_loop_over_a_sine_plate_matches_brute_force(seed):
+    """Fig. 1a's box (one cell column) over its sine plate: the engine's next 150 pair, wall and
+    plate collisions are those of a brute-force loop that searches every plate contact after every
+    event. The engine skips the plate search while a particle cannot reach the plate before its
+    walls: a contact skipped wrongly breaks the sequence (skipping on the fall to r_p instead of
+    r_p + a fails it at seed 3, event 88). Both codes drift apart after 200-320 events (round-off)."""
+    ph = Physics(N=20, e_p=1.0, e_w=1.0, drive="sine", f=72.648, a=1e-3)
+    ctrl = RunControl(dt_sample=1e-3, seed=seed)
+    st = run.make_state(ph, ctrl, Diagnostics(profiles=False))
+    assert st.I[engine.I_NCX] == 1 and st.I[engine.I_NCZ] > 2     # one column, z faces
+    run.advance_samples(st, 300)
+    engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
+    C0 = st.C.copy()
+    ref = _brute_event_sequence(st.pos, st.vel, st.now, ph, ctrl, st.P, 150)
+    got = _engine_event_sequence(st, 150)
+    kinds = [e[0] for e in got]
+    assert min(kinds.count(k) for k in ("pair", "wall", "plate")) >= 5
+    assert st.C[engine.C_CELL] - C0[engine.C_CELL] > 20
+    for n, (e, b) in enumerate(zip(got, ref)):
+        assert e[:2] == b[:2] and e[2] == pytest.approx(b[2], rel=1e-9, abs=1e-12), f"event {n}: {e} vs {b}"

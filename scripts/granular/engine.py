@@ -12,7 +12,8 @@ State (N particles, each with its own clock)
                            cell list: doubly linked list of the particles in each cell
     cell_occ[c // 64]      bit c % 64 set while cell c is occupied (most cells are empty: the
                            scan tests these bits, which stay in cache, before touching a head)
-    plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i]
+    plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i] (not
+                           searched while i cannot reach the plate before its side walls)
 The per-particle fields are views into one 128-byte record per slot (run.RECORD): what a pair
 test reads of a neighbour (pos, vel, tp, cell_next) shares one cache line.
 
@@ -716,7 +717,11 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                 if tt < best:
                     best, btype, bpart = tt, EV_WALL, 3
             # -- the plate (cached while v_z is unchanged) --
-            if plate_n[i] != ncoll[i] or plate_t[i] < t:
+            #    searched only if it can come before the walls: not before i falls to the
+            #    plate's reach, r_p + a (the search is the costly part; the walls are known)
+            stale = plate_n[i] != ncoll[i] or plate_t[i] < t
+            later = stale and z - r > P[P_A] and t + fall_time(z - r - P[P_A], vz, g) >= best
+            if stale and not later:
                 if I[I_DRIVE] == DRIVE_SINE:
                     tt, nit, capped = plate_time_sine(z, vz, t, P, I[I_PLATE_CAP])
                     C[C_PLATE_ITER] += nit
@@ -726,7 +731,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                     tt = plate_time_lin(z, vz, t, P, I)
                 plate_t[i] = tt
                 plate_n[i] = ncoll[i]
-            if plate_t[i] < best:
+            if not later and plate_t[i] < best:
                 best, btype, bpart = plate_t[i], EV_PLATE, 0
 
     # -- pairs in the neighbouring cells --

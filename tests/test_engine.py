@@ -939,8 +939,10 @@ def test_event_loop_over_a_sine_plate_matches_brute_force(seed):
     """Fig. 1a's box (one cell column) over its sine plate: the engine's next 150 pair, wall and
     plate collisions are those of a brute-force loop that searches every plate contact after every
     event. The engine skips the plate search while a particle cannot reach the plate before its
-    walls: a contact skipped wrongly breaks the sequence (skipping on the fall to r_p instead of
-    r_p + a fails it at seed 3, event 88). Both codes drift apart after 200-320 events (round-off)."""
+    walls, and keeps its z crossing over a side wall: a contact skipped wrongly, or a stale
+    crossing, breaks the sequence (skipping on the fall to r_p instead of r_p + a fails it at seed
+    3, event 88; keeping the crossing after pair collisions too, at seed 1). Both codes drift apart
+    after 200-320 events (round-off)."""
     ph = Physics(N=20, e_p=1.0, e_w=1.0, drive="sine", f=72.648, a=1e-3)
     ctrl = RunControl(dt_sample=1e-3, seed=seed)
     st = run.make_state(ph, ctrl, Diagnostics(profiles=False))

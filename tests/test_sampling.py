@@ -161,7 +161,7 @@ def test_rows_of_S_every_sub_ticks_and_the_profiles_every_tick():
 def test_a_run_records_where_its_time_went_and_its_interval():
     ph = Physics(N=50, r_p=1.18e-3, L=2.265e-2, e_p=0.9, e_w=1.0, drive="sine", f=72.648, a=1e-3)   # Fig. 1a
     ds = run.simulate(ph, RunControl(t_warmup=20.0, t_sample=200.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,
-                                     progress_s=0.0), Diagnostics(profiles=False, budget=True))
+                                     progress_s=0.0), Diagnostics(profiles=False, budget=True, z_max=0.5))
     a = ds.attrs
     for k in ("cost_jit_cpu_s", "cost_setup_cpu_s", "cost_warmup_cpu_s", "cost_event_loop_cpu_s",
               "cost_batch_analysis_cpu_s", "cost_analysis_cpu_s"):
@@ -171,7 +171,8 @@ def test_a_run_records_where_its_time_went_and_its_interval():
     assert ds["theta"].size == 1 and a["n_samples"] == pytest.approx(200.0 / a["dt_sample_used"], rel=0.02)
     assert a["dt_profile_used"] == a["dt_sample_used"]             # no profiles: one tick per row
     # with profiles, theta's rows keep their interval and the profile ticks come every 1/4 of a
-    # particle's time between collisions; n(z) is normalised by the ticks, not the rows
+    # particle's time between collisions; n(z) is normalised by the ticks, not the rows (z_max as
+    # above: it sets the cell layers, and other cells change the trajectory at round-off)
     prof = run.simulate(ph, RunControl(t_warmup=20.0, t_sample=100.0, dt_sample=1e-3, tau_fraction=0.25, seed=5,
                                        progress_s=0.0), Diagnostics(profiles=True, z_max=0.5))
     p = prof.attrs

@@ -72,6 +72,7 @@ EV_WALL = 2
 EV_PLATE = 3
 EV_CELL = 4
 EV_SAMPLE = 5
+FACE_WALL = -2   # predict's face after a side-wall collision (see there)
 
 # ---- drive codes ----------------------------------------------------------------------------
 DRIVE_STATIC = 0
@@ -649,6 +650,8 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     the 9 rows' first cells at 12 + 4 a + b; 9 image shifts).
 
     face = -1: i's course changed; walls, plate and the 27 neighbouring cells are all checked.
+    face = FACE_WALL: as -1, after a side wall, which changed no z: in a one-column box (no x or y
+    faces) the crossing stands.
     face >= 0: i just entered the cell at coordinates scr_k[9:12] through that face; its course is
     unchanged, so its walls, plate and known pairs stand and only the 9 cells that became adjacent
     are scanned.
@@ -671,8 +674,10 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
         cx, cy, cz = scr_k[9], scr_k[10], scr_k[11]   # the crossing computed them (no divisions)
     else:
         cx, cy, cz = cell_coords(cell_of[i], ncx)
-    cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
-                                              P[P_ZBASE], g, ncx, ncz, periodic)
+    if not (face == FACE_WALL and ncx == 1):
+        # (after a side wall in a one-column box the crossing, a z face's, stands: z is unchanged)
+        cross_t[i], cross_face[i] = crossing_time(t, x, y, z, vx, vy, vz, cx, cy, cz, P[P_WX], P[P_WZ],
+                                                  P[P_ZBASE], g, ncx, ncz, periodic)
     dx0, dx1, dy0, dy1, dz0, dz1 = -1, 1, -1, 1, -1, 1
     if face >= 0:
         best = coll_t[i]
@@ -1253,6 +1258,7 @@ def run_events(n_samples, pos, vel, tp, tlast, ncoll, ev_t, coll_t, cross_t, cro
             ncoll[i] += 1
             tlast[i] = t
             C[C_WALL] += 1
+            face = FACE_WALL
         elif typ == EV_PLATE:                          # ---- vibrating bottom
             advance(i, t, pos, vel, tp, P)
             plate_snap(i, t, pos, P, I, C, acc)

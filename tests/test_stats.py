@@ -294,7 +294,9 @@ def test_loose_target_stops_early_with_target():
     assert rel < target and tr[-1] == pytest.approx(rel, rel=1e-12)    # the file records what it achieved
     # ... at the first evaluation that may stop (from batch MIN_BATCHES on; theta's error is
     # evaluated on run.next_evaluation's schedule, every nb / EVAL_GAP batches once the target is near)
-    may_stop = (ds["trace_sim_time"].values >= run.MIN_BATCHES * 200.0 / run.N_BATCHES * (1 - 1e-9)) \
+    dt = ds.attrs["dt_sample_used"]
+    batch = (round(200.0 / dt) // run.N_BATCHES) * dt          # a batch's simulated time (whole rows)
+    may_stop = (ds["trace_sim_time"].values >= run.MIN_BATCHES * batch * (1 - 1e-9)) \
         & ds["trace_theta_plateau"].values.astype(bool)
     assert may_stop[-1] and np.all(tr[may_stop][:-1] >= target)
 
@@ -326,3 +328,17 @@ def test_without_target_or_budget_runs_to_t_sample():
         schedule.append(nb)
         nb = run.next_evaluation(nb, math.nan, 0.0)
     assert ds.sizes["trace"] == len(schedule) + 1             # the schedule, and the last batch
+
+
+@pytest.mark.unit
+def test_chi2_quantiles_without_scipy_match_scipy():
+    """The blocking test's chi-square quantiles, computed without scipy (a simulate job does not
+    import it), are scipy's to round-off, from 1 to 60 degrees of freedom and in both tails."""
+    from scipy.special import gammaincinv
+    for p in (0.01, 0.5, 0.9, 0.99, 0.999):
+        q = stats._chi2_quantiles(p, 60)
+        np.testing.assert_allclose(q, st.chi2.ppf(p, np.arange(60, 0, -1)), rtol=1e-12)
+    for a in (0.05, 0.5, 3.7, 150.0, 1e4):
+        for p in (1e-6, 0.3, 0.99):
+            assert stats.gamma_p_inverse(a, p) == pytest.approx(gammaincinv(a, p), rel=1e-12)
+            assert stats.gamma_p(a, stats.gamma_p_inverse(a, p)) == pytest.approx(p, rel=1e-12)

@@ -76,11 +76,78 @@ def blocking_error(x, alpha: float = 0.01, correct: bool = True, min_blocks: int
 
 @functools.lru_cache(maxsize=None)
 def _chi2_quantiles(p: float, d: int):
-    """chi2.ppf(p, d - j) for j = 0..d-1, as scipy.stats computes it (2 gammaincinv(k/2, p)), without
-    importing scipy.stats (about 1 s of every job's start-up)."""
-    from scipy.special import gammaincinv
-    k = d - np.arange(d)
-    return 2.0 * gammaincinv(k / 2.0, p)
+    """chi2.ppf(p, d - j) for j = 0..d-1 (= 2 gammaincinv(k/2, p)), without scipy: importing
+    scipy.special costs a simulate job about 0.3 CPU s."""
+    return np.array([2.0 * gamma_p_inverse(k / 2.0, p) for k in range(d, 0, -1)])
+
+
+def gamma_pq(a: float, x: float):
+    """Regularised incomplete gamma functions (P(a, x), Q(a, x) = 1 - P): P by its series below
+    x = a + 1, else Q by Lentz's continued fraction (Numerical Recipes, 6.2); the other as 1 - it."""
+    if x <= 0.0:
+        return 0.0, 1.0
+    front = math.exp(-x + a * math.log(x) - math.lgamma(a))
+    if x < a + 1.0:
+        term = total = 1.0 / a
+        ap = a
+        for _ in range(100000):
+            ap += 1.0
+            term *= x / ap
+            total += term
+            if abs(term) < abs(total) * 1e-17:
+                break
+        P = total * front
+        return P, 1.0 - P
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c = 1.0 / tiny
+    dd = 1.0 / b
+    h = dd
+    for i in range(1, 100000):
+        an = -i * (i - a)
+        b += 2.0
+        dd = an * dd + b
+        dd = dd if abs(dd) > tiny else tiny
+        c = b + an / c
+        c = c if abs(c) > tiny else tiny
+        dd = 1.0 / dd
+        h *= dd * c
+        if abs(dd * c - 1.0) < 1e-16:
+            break
+    Q = front * h
+    return 1.0 - Q, Q
+
+
+def gamma_p(a: float, x: float) -> float:
+    return gamma_pq(a, x)[0]
+
+
+def gamma_p_inverse(a: float, p: float) -> float:
+    """x with P(a, x) = p (0 < p < 1): Newton's method on log P (p < 1/2) or log Q against log x,
+    from the Wilson-Hilferty estimate (for a < 1 in the lower tail, x^a / Gamma(a + 1) = p)."""
+    from statistics import NormalDist
+    if not 0.0 < p < 1.0 or a <= 0.0:
+        raise ValueError(f"gamma_p_inverse needs a > 0 and 0 < p < 1, got a = {a}, p = {p}")
+    lower = p < 0.5
+    z = NormalDist().inv_cdf(p)
+    x = a * max(1.0 - 1.0 / (9.0 * a) + z / (3.0 * math.sqrt(a)), 0.1) ** 3
+    if lower and a < 1.0:
+        x = min(x, math.exp((math.log(p) + math.lgamma(a + 1.0)) / a))
+    target = math.log(p) if lower else math.log1p(-p)
+    u = math.log(x)
+    for _ in range(200):
+        x = math.exp(u)
+        P, Q = gamma_pq(a, x)
+        dens = math.exp(-x + a * u - math.lgamma(a))          # x dP/dx
+        if lower:
+            du = (math.log(P) - target) / (dens / P) if P > 0.0 else -2.0     # (P underflowed)
+        else:
+            du = (math.log(Q) - target) / (-dens / Q) if Q > 0.0 else 2.0
+        du = max(-2.0, min(2.0, du))
+        u -= du
+        if abs(du) < 4e-16 * max(1.0, abs(u)):
+            break
+    return math.exp(u)
 
 
 def decay_time(x, min_span: int = 50, bound: bool = False):

@@ -45,6 +45,13 @@ def one_thread():
         os.environ.setdefault(k, v)
 
 
+def without_numba_blas():
+    """Tell numba there is no BLAS, before its first compile or cache load: numba checks for one by
+    importing scipy.linalg (0.3 CPU s per job), and no kernel uses BLAS (np.dot and np.linalg in a
+    kernel would then fail to compile, by name). For the simulate job, which needs no scipy."""
+    sys.modules.setdefault("scipy.linalg.cython_blas", None)    # None: its import raises ImportError
+
+
 class log_to:
     """Context manager: append stdout/stderr (and a returned ``log(msg)`` callable) to a log file.
     Without a path, ``log`` writes to stderr and nothing is redirected."""

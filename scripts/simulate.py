@@ -18,9 +18,10 @@ import argparse  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 
-from _helpers import log_to, one_thread, run  # noqa: E402
+from _helpers import log_to, one_thread, run, without_numba_blas  # noqa: E402
 
 one_thread()                                        # before numpy: a job uses one core
+without_numba_blas()                                # no scipy in this job
 from granular.io import write_netcdf  # noqa: E402
 from granular.params import (BOUNDARIES, DRIVES, Diagnostics, ParameterError, Physics, RunControl,  # noqa: E402
                              build, derive_seed, describe, help_text, spec)
@@ -74,16 +75,15 @@ def prepare(physics: dict, control: dict, diagnostics: dict, out: str, log_file=
 def simulate_to(ph, ctrl, diag, out: str, log) -> None:
     """Simulate and write atomically; nothing is written if anything fails."""
     c0 = time.process_time()
-    import xarray  # noqa: F401  (the run's dataset; imported here, so that it is counted as an import)
     from granular.run import simulate
     c_imports = time.process_time() - c0
     log(f"simulate: {ph}\n  {ctrl}\n  {diag}\n  -> {out}")
-    ds = simulate(ph, ctrl, diag, log=log)
+    ds = simulate(ph, ctrl, diag, log=log, frame=True)      # written by netCDF4 alone: no xarray here
     ds.attrs.update(cost_startup_cpu_s=float(_CPU0), cost_startup_wall_s=float(process_age_s() - (time.time() - _WALL0)),
                     cost_imports_cpu_s=float(c_imports))
     write_netcdf(ds, out, cost_attr="cost_write_cpu_s")
     a = ds.attrs
-    log(f"done: theta = {float(ds.theta):.5f} +- {float(ds.theta_err):.2e}, {a['n_collisions']} collisions "
+    log(f"done: theta = {float(ds['theta']):.5f} +- {float(ds['theta_err']):.2e}, {a['n_collisions']} collisions "
         f"in {a['cpu_time_s']:.2f} CPU s ({a['n_collisions'] / max(a['cpu_time_s'], 1e-9):.3g}/s), "
         f"stop: {a['stop_reason']}, steady: {bool(a['steady_state'])}")
 

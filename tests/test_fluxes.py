@@ -210,3 +210,26 @@ def test_plate_search_cap_counted_in_a_run_and_caught_by_the_snap():
     chk = run.run_checks(st)
     assert chk["n_plate_search_cap"] > 0
     assert chk["plate_snap_max"] > 1e-9 and st.C[engine.C_PLATE_FIX] == 0
+
+
+@pytest.mark.unit
+def test_a_frame_writes_the_file_xarray_would(tmp_path):
+    """run.simulate(frame=True), written by netCDF4 alone (what the simulate job does), reads back
+    identical to the same results written by xarray: values, dtypes, dimensions, attributes."""
+    import xarray as xr
+    fr = run.simulate(Physics(N=20), RunControl(t_warmup=2, t_sample=5, seed=3, progress_s=0),
+                      Diagnostics(hist=True, budget=True), frame=True)
+    assert isinstance(fr, io.Frame)
+    ds = fr.to_xarray()
+    io.write_netcdf(fr, tmp_path / "frame.nc")
+    io.write_netcdf(ds.copy(), tmp_path / "xarray.nc")
+    with xr.open_dataset(tmp_path / "frame.nc") as a, xr.open_dataset(tmp_path / "xarray.nc") as b:
+        a, b = a.load(), b.load()
+    for d in (a, b):
+        d.attrs.pop("created")                        # (written a moment apart)
+    xr.testing.assert_identical(a, b)
+    assert {"z", "v", "trace"} <= set(a.sizes) and a["trace_theta_plateau"].dtype == np.int8
+    with pytest.raises(ValueError, match="dimension z"):
+        fr["bad"] = ("z", np.zeros(3))                # a dimension keeps its size
+    with pytest.raises(ValueError, match="dimension"):
+        fr["bad"] = ((), np.zeros(3))

@@ -100,3 +100,29 @@ except SystemExit:
     in_tests = subprocess.run([sys.executable, "-c", "import gc, sys; sys.path.insert(0, 'scripts'); import pytest, "
                                "_helpers; print(gc.isenabled())"], cwd=ROOT, capture_output=True, text=True, check=True)
     assert in_tests.stdout == "True\n"                # a test session keeps its collector
+
+
+@pytest.mark.slow
+def test_the_simulate_job_imports_neither_xarray_pandas_matplotlib_nor_scipys_big_parts(tmp_path):
+    """A simulate job writes its file with netCDF4 alone (granular.io.Frame) and tells numba there is
+    no BLAS (_helpers.without_numba_blas): xarray, pandas (0.25 CPU s) and scipy.linalg/special
+    (0.3 s) are never imported, and the file still reads back with every variable."""
+    out = tmp_path / "run.nc"
+    code = f"""
+import runpy, sys
+sys.path.insert(0, 'scripts')
+sys.argv = ['scripts/simulate.py', '--N=10', '--t-warmup=1', '--t-sample=3', '--hist=true', '--out={out}']
+try:
+    runpy.run_path('scripts/simulate.py', run_name='__main__')
+except SystemExit as e:
+    assert not e.code, e.code
+print(sorted(m for m, mod in sys.modules.items() if mod is not None and (m.split('.')[0] in (
+    'xarray', 'pandas', 'matplotlib') or m.startswith(('scipy.linalg', 'scipy.special', 'scipy.stats')))))
+"""
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip().splitlines()[-1] == "[]"
+    import xarray as xr
+    with xr.open_dataset(out) as ds:
+        assert {"theta", "theta_err", "n", "T_z_err", "hist_v_z", "trace_theta"} <= set(ds.variables)
+        assert ds.sizes["v"] == 100 and ds["n"].attrs["units"] == "m-3" and ds.attrs["cost_write_cpu_s"] >= 0

@@ -68,6 +68,88 @@ VARIABLES = {
 }
 
 
+class Variable:
+    """Dimensions, data and attributes of one variable of a :class:`Frame` (as xarray.Variable's)."""
+
+    def __init__(self, dims, data):
+        self.dims = (dims,) if isinstance(dims, str) else tuple(dims)
+        self.data = np.asarray(data)
+        if self.data.ndim != len(self.dims):
+            raise ValueError(f"{len(self.dims)} dimension(s) {self.dims} for data of shape {self.data.shape}")
+        self.attrs = {}
+
+    @property
+    def values(self):
+        return self.data
+
+    def __float__(self):
+        return float(self.data)
+
+
+class Frame:
+    """A run's results before xarray: variables (set as ``frame[name] = (dims, data)``), coordinates
+    and global attributes, the few Dataset operations granular.run needs. It writes its netCDF file
+    with netCDF4 alone, so a simulate job never imports xarray and pandas (about 0.25 CPU s);
+    ``to_xarray()`` is the Dataset that ``xarray.open_dataset`` reads back from that file."""
+
+    def __init__(self, scalars: dict | None = None):
+        self.variables: dict[str, Variable] = {}
+        self.attrs: dict = {}
+        for k, v in (scalars or {}).items():
+            self[k] = ((), v)
+
+    def __setitem__(self, name, value):
+        dims, data = value
+        var = Variable(dims, data)
+        for d, n in zip(var.dims, var.data.shape):
+            if d in self.variables and self.variables[d].dims == (d,) and self.variables[d].data.size != n:
+                raise ValueError(f"{name}: dimension {d} has size {self.variables[d].data.size}, not {n}")
+        self.variables[name] = var
+
+    def __getitem__(self, name) -> Variable:
+        return self.variables[name]
+
+    def __contains__(self, name):
+        return name in self.variables
+
+    def assign_coords(self, **coords):
+        for k, v in coords.items():
+            self[k] = (k, v)
+        return self
+
+    def dims(self) -> dict:
+        out = {}
+        for v in self.variables.values():
+            for d, n in zip(v.dims, v.data.shape):
+                if out.setdefault(d, n) != n:
+                    raise ValueError(f"dimension {d}: sizes {out[d]} and {n}")
+        return out
+
+    def to_xarray(self):
+        import xarray as xr
+        coords = {k: (v.dims, v.data, v.attrs) for k, v in self.variables.items() if v.dims == (k,)}
+        data = {k: (v.dims, v.data, v.attrs) for k, v in self.variables.items() if v.dims != (k,)}
+        return xr.Dataset(data, coords=coords, attrs=dict(self.attrs))
+
+    def to_netcdf(self, path) -> None:
+        """netCDF-4 file as xarray writes one: floats with _FillValue NaN, other types without."""
+        import netCDF4
+        with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+            for d, n in self.dims().items():
+                nc.createDimension(d, n)
+            for k, v in self.variables.items():
+                fill = np.nan if v.data.dtype.kind == "f" else None
+                var = nc.createVariable(k, v.data.dtype, v.dims, fill_value=fill)
+                for a, x in v.attrs.items():
+                    var.setncattr(a, x)
+                if v.data.ndim == 0:
+                    var.assignValue(v.data)
+                elif v.data.size:
+                    var[:] = v.data
+            for a, x in self.attrs.items():
+                nc.setncattr(a, x)
+
+
 def annotate(ds):
     """Attach ``units`` and ``long_name`` to every known variable (and ``_err`` twins)."""
     for name in list(ds.variables):
@@ -98,21 +180,18 @@ def git_commit(where: Path | None = None) -> str:
 
 
 def provenance() -> dict:
-    import netCDF4
-    import numba
-    import scipy
-    import xarray
-
+    from importlib.metadata import version       # (not the packages: importing scipy and xarray
+                                                 # would cost a simulate job 0.5 CPU s)
     from . import code_version
     return {
         "git_commit": git_commit(),
         "code_version": code_version(),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "version_numpy": np.__version__,
-        "version_numba": numba.__version__,
-        "version_scipy": scipy.__version__,
-        "version_xarray": xarray.__version__,
-        "version_netCDF4": netCDF4.__version__,
+        "version_numba": version("numba"),
+        "version_scipy": version("scipy"),
+        "version_xarray": version("xarray"),
+        "version_netCDF4": version("netCDF4"),
         "Conventions": "CF-1.8",
         # which batch job made the file, when it ran under SLURM (profiles/slurm)
         **({"slurm_job_id": os.environ["SLURM_JOB_ID"]} if os.environ.get("SLURM_JOB_ID") else {}),
@@ -166,15 +245,19 @@ def atomic_write(path, write) -> Path:
 
 
 def write_netcdf(ds, path, cost_attr=None) -> Path:
-    """Write ``ds`` (CF-annotated) to ``path`` atomically (:func:`atomic_write`). With ``cost_attr``,
-    the CPU seconds the writing took are added to the file as that attribute (before the rename)."""
+    """Write ``ds`` (an xarray.Dataset or a :class:`Frame`; CF-annotated) to ``path`` atomically
+    (:func:`atomic_write`). With ``cost_attr``, the CPU seconds the writing took are added to the
+    file as that attribute (before the rename)."""
     import time
     ds = annotate(ds)
     ds.attrs = clean_attrs(ds.attrs)
 
     def write(tmp):
         c0 = time.process_time()
-        ds.to_netcdf(tmp, engine="netcdf4")
+        if isinstance(ds, Frame):
+            ds.to_netcdf(tmp)
+        else:
+            ds.to_netcdf(tmp, engine="netcdf4")
         if cost_attr:
             import netCDF4
             with netCDF4.Dataset(tmp, "a") as nc:

@@ -458,11 +458,10 @@ def _txy_tz(S):
     return 0.5 * (S[:, engine.S_TX] + S[:, engine.S_TY]), np.ascontiguousarray(S[:, engine.S_TZ])
 
 
-def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
-    """Run one simulation and return its results as an xarray.Dataset (see granular.io)."""
-    import xarray as xr
-
-    from .io import provenance
+def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=False):
+    """Run one simulation and return its results as an xarray.Dataset (see granular.io), or with
+    ``frame`` as the granular.io.Frame it is built from (what the simulate job writes)."""
+    from .io import Frame, provenance
 
     log = log or (lambda msg: None)
     c_jit = time.process_time()
@@ -571,7 +570,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     wall = time.time() - wall0
     c_analysis = time.process_time()
     ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_ticks), hist, t_s, cpu - cpu_warm, wall,
-                  trace, stop_reason, E_start, warm_C, xr, provenance, dt)
+                  trace, stop_reason, E_start, warm_C, Frame, provenance, dt)
     c_analysis = time.process_time() - c_analysis
     ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), dt_profile_used=float(dt / ticks),
                     tau_warmup_s=float(tau),
@@ -585,7 +584,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None):
     ds.attrs["warmup_complete"] = int(warmup_complete)
     if not warmup_complete:
         ds.attrs["steady_state"] = 0
-    return ds
+    return ds if frame else ds.to_xarray()
 
 
 def advance_budgeted(st: State, n: int, cpu_left: float, S=None, prof=None, hist=None, at_least=0):
@@ -617,7 +616,7 @@ def _energy(st: State) -> float:
 
 
 def _dataset(ph, ctrl, diag, st, S, profs, batch_ticks, hist, t_s, cpu, wall, trace, stop_reason, E_start,
-             warm_C, xr, provenance, dt):
+             warm_C, Frame, provenance, dt):
     data = {}
     th, th_err, th_plateau = _theta(S)
     data["theta"] = th
@@ -641,7 +640,7 @@ def _dataset(ph, ctrl, diag, st, S, profs, batch_ticks, hist, t_s, cpu, wall, tr
         attrs["budget_imbalance_sigma"] = float(
             (data["Q_in"] - data["Q_pp"] - data["Q_w"])
             / max(math.hypot(data["Q_in_err"], data["Q_pp_err"], data["Q_w_err"]), 1e-300))
-    ds = xr.Dataset({k: ((), v) for k, v in data.items()})
+    ds = Frame(data)
     if diag.profiles and profs:
         pr = np.stack(profs)                        # (batch, z, column)
         nb = pr.shape[0]

@@ -996,6 +996,22 @@ def cell_of_position(x, y, z, P, I):
 # =============================================================================================
 # sampling (at regular times, never at events)
 # =============================================================================================
+@inlined
+def profile_add(prof, z, zmin, dz, nzb, vx2, vy2, vz2, vz):
+    """One particle into its height bin of the profiles (all, and falling ones)."""
+    b = int(math.floor((z - zmin) / dz))
+    if 0 <= b < nzb:
+        prof[b, PR_N] += 1.0
+        prof[b, PR_VX2] += vx2
+        prof[b, PR_VY2] += vy2
+        prof[b, PR_VZ2] += vz2
+        if vz < 0.0:
+            prof[b, PR_ND] += 1.0
+            prof[b, PR_VX2D] += vx2
+            prof[b, PR_VY2D] += vy2
+            prof[b, PR_VZ2D] += vz2
+
+
 @kernel
 def take_sample(t, k, row, pos, vel, tp, P, I, S, acc, prof, hist):
     """A sample tick at time t: profiles and histograms always; row k of S only if ``row``."""
@@ -1014,6 +1030,14 @@ def take_sample(t, k, row, pos, vel, tp, P, I, S, acc, prof, hist):
     hzlo = P[P_HZLO]
     hzhi = P[P_HZHI]
     vm = P[P_HVMAX]
+    if prof_on and not row and not hist_on:
+        # a tick between rows, profiles only (most ticks: a quarter less time than the full loop)
+        for i in range(N):
+            d = t - tp[i]
+            vz = vel[i, 2] - g * d
+            profile_add(prof, pos[i, 2] + (vel[i, 2] - 0.5 * g * d) * d, zmin, dz, nzb,
+                        vel[i, 0] * vel[i, 0], vel[i, 1] * vel[i, 1], vz * vz, vz)
+        return
     for i in range(N):
         d = t - tp[i]
         vx = vel[i, 0]
@@ -1028,17 +1052,7 @@ def take_sample(t, k, row, pos, vel, tp, P, I, S, acc, prof, hist):
         sz += vz2
         etot += 0.5 * (vx2 + vy2 + vz2) + g * z
         if prof_on:
-            b = int(math.floor((z - zmin) / dz))
-            if 0 <= b < nzb:
-                prof[b, PR_N] += 1.0
-                prof[b, PR_VX2] += vx2
-                prof[b, PR_VY2] += vy2
-                prof[b, PR_VZ2] += vz2
-                if vz < 0.0:
-                    prof[b, PR_ND] += 1.0
-                    prof[b, PR_VX2D] += vx2
-                    prof[b, PR_VY2D] += vy2
-                    prof[b, PR_VZ2D] += vz2
+            profile_add(prof, z, zmin, dz, nzb, vx2, vy2, vz2, vz)
         if hist_on and hzlo <= z < hzhi:
             for q in range(3):
                 v = vx if q == 0 else (vy if q == 1 else vz)

@@ -743,6 +743,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
     sig2 = 4.0 * r * r
     # 1) the occupied cells among the 27 (or 9); the wrap of each coordinate is done once, and
     #    each cell keeps the code of its periodic image shift
+    nc1 = 0
     if periodic:
         # all 27 cells, by loops of constant trip counts (no exit on the random face to
         # mispredict); a crossing's 9 are then picked by a mask (same cells, same order)
@@ -763,6 +764,19 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                     for q in range(3):
                         occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
         occ &= LAYER_MASK[face + 1]
+    elif ncx == 1:
+        # one column (boxes up to N = 100): the cells are the layers cz - 1 .. cz + 1 (a crossing's
+        # new one alone), in the order the mask below would take them; a tenth of Fig. 1a's loop
+        occ = 0
+        scr_f[0] = 0.0
+        scr_f[3] = 0.0
+        scr_f[6] = 0.0
+        for zc in range(max(cz + dz0, 0), min(cz + dz1, ncz - 1) + 1):
+            jh = cell_head[zc]
+            if jh >= 0:
+                scr_c[nc1] = jh
+                scr_s[nc1] = 0
+                nc1 += 1
     else:
         nxc = axis_cells(cx, dx0, dx1, ncx, 1, L, periodic, scr_k, scr_f, 0)
         nyc = axis_cells(cy, dy0, dy1, ncx, ncx, L, periodic, scr_k, scr_f, 3)
@@ -785,7 +799,7 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                         occ |= cell_occupied(rb + scr_k[q], cell_occ) << (r * 4 + q)
     # 2) their first particles, fetched together so that the misses overlap instead of queueing
     #    (a pair test reads only their first cache line: pos, vel, tp, cell_next, ncoll; RECORD)
-    nc = 0
+    nc = nc1
     while occ != 0:
         code = ctz(occ)
         occ &= occ - 1

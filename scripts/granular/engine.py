@@ -12,8 +12,8 @@ State (N particles, each with its own clock)
                            cell list: doubly linked list of the particles in each cell
     cell_occ[c // 64]      bit c % 64 set while cell c is occupied (most cells are empty: the
                            scan tests these bits, which stay in cache, before touching a head)
-    plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i] (not
-                           searched while i cannot reach the plate before its side walls)
+    plate_t[i], plate_n[i] cached plate-collision time, valid while ncoll[i] == plate_n[i] (a
+                           sine plate's not searched while i cannot reach it before its side walls)
 The per-particle fields are views into one 128-byte record per slot (run.RECORD): what a pair
 test reads of a neighbour (pos, vel, tp, cell_next) shares one cache line.
 
@@ -722,10 +722,12 @@ def predict(i, t, face, pos, vel, tp, ncoll, ev_t, coll_t, cross_t, cross_face, 
                 if tt < best:
                     best, btype, bpart = tt, EV_WALL, 3
             # -- the plate (cached while v_z is unchanged) --
-            #    searched only if it can come before the walls: not before i falls to the
-            #    plate's reach, r_p + a (the search is the costly part; the walls are known)
+            #    a sine plate is searched only if it can come before the walls: not before i falls
+            #    to the plate's reach, r_p + a (its search is costly; the triangle's is not: Fig. 4
+            #    at N = 200 ran 0.98 times as fast with this test)
             stale = plate_n[i] != ncoll[i] or plate_t[i] < t
-            later = stale and z - r > P[P_A] and t + fall_time(z - r - P[P_A], vz, g) >= best
+            later = (stale and I[I_DRIVE] == DRIVE_SINE and z - r > P[P_A]
+                     and t + fall_time(z - r - P[P_A], vz, g) >= best)
             if stale and not later:
                 if I[I_DRIVE] == DRIVE_SINE:
                     tt, nit, capped = plate_time_sine(z, vz, t, P, I[I_PLATE_CAP])

@@ -782,6 +782,19 @@ def _engine_pair_sequence(st, n_pairs):
     return out
 
 
+def _brute_wall_time(pos, vel, L, r):
+    """(time, particle, axis) of the first side-wall contact from now, by brute force."""
+    best = (np.inf, -1, -1)
+    for ax in (0, 1):
+        v = vel[:, ax]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tw = np.where(v > 0, (L - r - pos[:, ax]) / v, np.where(v < 0, (r - pos[:, ax]) / v, np.inf))
+        m = int(np.argmin(tw))
+        if tw[m] < best[0]:
+            best = (float(tw[m]), m, ax)
+    return best
+
+
 def _brute_pair_sequence(pos, vel, t, ph, n_pairs):
     """The same from an O(N^2) event loop that recomputes every pair (27 images if periodic),
     wall and floor time after every event: no cells, no calendar, no invalidation."""
@@ -802,13 +815,9 @@ def _brute_pair_sequence(pos, vel, t, ph, n_pairs):
         k = np.unravel_index(np.argmin(tt), tt.shape)
         dt, wall = tt[k], None
         if not periodic:
-            for ax in (0, 1):
-                v = vel[:, ax]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    tw = np.where(v > 0, (L - r - pos[:, ax]) / v, np.where(v < 0, (r - pos[:, ax]) / v, np.inf))
-                m = int(np.argmin(tw))
-                if tw[m] < dt:
-                    dt, wall = tw[m], (m, ax)
+            tw, m, ax = _brute_wall_time(pos, vel, L, r)
+            if tw < dt:
+                dt, wall = tw, (m, ax)
             tf = (vel[:, 2] + np.sqrt(vel[:, 2] ** 2 + 2 * g * np.maximum(pos[:, 2] - r, 0.0))) / g
             m = int(np.argmin(tf))
             if tf[m] < dt:
@@ -898,13 +907,9 @@ def _brute_event_sequence(pos, vel, t, ph, ctrl, P, n):
         tt = np.where(ok, c / (-b + np.sqrt(np.where(ok, disc, 0.0))), np.inf)
         k = int(np.argmin(tt))
         dt, ev = tt[k], ("pair", k)
-        for ax in (0, 1):
-            v = vel[:, ax]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tw = np.where(v > 0, (L - r - pos[:, ax]) / v, np.where(v < 0, (r - pos[:, ax]) / v, np.inf))
-            m = int(np.argmin(tw))
-            if tw[m] < dt:
-                dt, ev = tw[m], ("wall", m, ax)
+        tw, m, ax = _brute_wall_time(pos, vel, L, r)
+        if tw < dt:
+            dt, ev = tw, ("wall", m, ax)
         for m in range(len(pos)):
             tpl = engine.plate_time_sine(pos[m, 2], vel[m, 2], t, P, engine.MAX_PLATE_ITER)[0] - t
             if tpl < dt:

@@ -341,4 +341,4 @@ def test_chi2_quantiles_without_scipy_match_scipy():
     for a in (0.05, 0.5, 3.7, 150.0, 1e4):
         for p in (1e-6, 0.3, 0.99):
             assert stats.gamma_p_inverse(a, p) == pytest.approx(gammaincinv(a, p), rel=1e-12)
-            assert stats.gamma_p(a, stats.gamma_p_inverse(a, p)) == pytest.approx(p, rel=1e-12)
+            assert stats.gamma_pq(a, stats.gamma_p_inverse(a, p))[0] == pytest.approx(p, rel=1e-12)

@@ -78,10 +78,6 @@ class Variable:
             raise ValueError(f"{len(self.dims)} dimension(s) {self.dims} for data of shape {self.data.shape}")
         self.attrs = {}
 
-    @property
-    def values(self):
-        return self.data
-
     def __float__(self):
         return float(self.data)
 
@@ -101,16 +97,14 @@ class Frame:
     def __setitem__(self, name, value):
         dims, data = value
         var = Variable(dims, data)
+        sizes = self.dims()
         for d, n in zip(var.dims, var.data.shape):
-            if d in self.variables and self.variables[d].dims == (d,) and self.variables[d].data.size != n:
-                raise ValueError(f"{name}: dimension {d} has size {self.variables[d].data.size}, not {n}")
+            if sizes.get(d, n) != n:
+                raise ValueError(f"{name}: dimension {d} has size {sizes[d]}, not {n}")
         self.variables[name] = var
 
     def __getitem__(self, name) -> Variable:
         return self.variables[name]
-
-    def __contains__(self, name):
-        return name in self.variables
 
     def assign_coords(self, **coords):
         for k, v in coords.items():
@@ -118,12 +112,8 @@ class Frame:
         return self
 
     def dims(self) -> dict:
-        out = {}
-        for v in self.variables.values():
-            for d, n in zip(v.dims, v.data.shape):
-                if out.setdefault(d, n) != n:
-                    raise ValueError(f"dimension {d}: sizes {out[d]} and {n}")
-        return out
+        """Each dimension's size (__setitem__ keeps them consistent)."""
+        return {d: n for v in self.variables.values() for d, n in zip(v.dims, v.data.shape)}
 
     def to_xarray(self):
         import xarray as xr

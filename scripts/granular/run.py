@@ -16,6 +16,7 @@ import numpy as np
 
 from . import engine
 from . import stats
+from .io import Frame, provenance
 from .params import Diagnostics, ParameterError, Physics, RunControl, lattice_sites
 
 N_BATCHES = 256          # sampling is split into this many batches (profile errors, adaptivity)
@@ -321,13 +322,10 @@ def sampling_stride(S, dt, ctrl: RunControl, diag: Diagnostics, n_particles: int
         k = stats.decay_time(x)
         return None if k is None else k * dt
 
-    theta = (txy - r * tz) / tz.mean()
-    tau_theta, measured = tau_of(theta), True
-    if tau_theta is None:                           # decays too slowly for the warm-up: at least ...
-        lags = stats.decay_time(theta, bound=True)
-        if lags is None:
-            return 1, 1, nan, nan, False            # a constant series: keep dt
-        tau_theta, measured = lags * dt, False
+    lags, measured = stats.decay_lags((txy - r * tz) / tz.mean())   # unresolved: a lower bound
+    if lags is None:
+        return 1, 1, nan, nan, False                # a constant series: keep dt
+    tau_theta = lags * dt
     # a T whose decay the warm-up does not resolve has the longer tau and sets no bound
     tau = min([tau_theta] + [t for t in (tau_of(txy / txy.mean()), tau_of(tz / tz.mean())) if t is not None])
     m = max(1, int(min(ctrl.tau_fraction * tau, ctrl.t_sample / SAMPLES_MIN) // dt))
@@ -461,8 +459,6 @@ def _txy_tz(S):
 def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=False):
     """Run one simulation and return its results as an xarray.Dataset (see granular.io), or with
     ``frame`` as the granular.io.Frame it is built from (what the simulate job writes)."""
-    from .io import Frame, provenance
-
     log = log or (lambda msg: None)
     c_jit = time.process_time()
     warm_jit()
@@ -570,7 +566,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     wall = time.time() - wall0
     c_analysis = time.process_time()
     ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_ticks), hist, t_s, cpu - cpu_warm, wall,
-                  trace, stop_reason, E_start, warm_C, Frame, provenance, dt)
+                  trace, stop_reason, E_start, warm_C, dt)
     c_analysis = time.process_time() - c_analysis
     ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), dt_profile_used=float(dt / ticks),
                     tau_warmup_s=float(tau),
@@ -616,7 +612,7 @@ def _energy(st: State) -> float:
 
 
 def _dataset(ph, ctrl, diag, st, S, profs, batch_ticks, hist, t_s, cpu, wall, trace, stop_reason, E_start,
-             warm_C, Frame, provenance, dt):
+             warm_C, dt):
     data = {}
     th, th_err, th_plateau = _theta(S)
     data["theta"] = th

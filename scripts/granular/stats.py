@@ -118,10 +118,6 @@ def gamma_pq(a: float, x: float):
     return 1.0 - Q, Q
 
 
-def gamma_p(a: float, x: float) -> float:
-    return gamma_pq(a, x)[0]
-
-
 def gamma_p_inverse(a: float, p: float) -> float:
     """x with P(a, x) = p (0 < p < 1): Newton's method on log P (p < 1/2) or log Q against log x,
     from the Wilson-Hilferty estimate (for a < 1 in the lower tail, x^a / Gamma(a + 1) = p)."""
@@ -150,29 +146,36 @@ def gamma_p_inverse(a: float, p: float) -> float:
     return math.exp(u)
 
 
-def decay_time(x, min_span: int = 50, bound: bool = False):
-    """Lag, in samples (interpolated), at which the autocorrelation of ``x`` first falls below 1/e:
-    for an exponential autocorrelation it is the integrated correlation time; for the MD series it
-    is their short-time decay, the one that sets the cost of sampling less often (MODEL.md,
-    "Sampling interval"). ``None`` for a constant series or one shorter than ``min_span`` such lags
-    (the mean subtracted from a short series biases the autocorrelation low). With ``bound``, a
-    series whose autocorrelation stays above 1/e over the n / min_span lags looked at gives that
-    number of lags instead: a lower bound (the low bias only makes it smaller)."""
+def decay_lags(x, min_span: int = 50):
+    """``(lags, resolved)``: the lag, in samples (interpolated), at which the autocorrelation of
+    ``x`` first falls below 1/e, looked for over n / min_span lags (the mean subtracted from a
+    short series biases the autocorrelation low). Not falling that far (``resolved`` False), that
+    number of lags is a lower bound (the low bias only makes it smaller). ``(None, False)`` for a
+    constant series or one of fewer than 2 samples."""
     x = np.asarray(x, dtype=float)
     n = x.size
     if n < 2:
-        return None
+        return None, False
     dx = x - x.mean()
     if not np.any(dx):
-        return None
+        return None, False
     f = np.fft.rfft(dx, 2 * n)
     c = np.fft.irfft(f * np.conj(f), 2 * n)[:n // min_span + 1]
     rho = c / c[0]
     below = np.flatnonzero(rho < math.exp(-1.0))
     if below.size == 0:
-        return float(n // min_span) if bound else None
+        return float(n // min_span), False
     k = int(below[0])
-    return float(k - 1 + (rho[k - 1] - math.exp(-1.0)) / (rho[k - 1] - rho[k]))
+    return float(k - 1 + (rho[k - 1] - math.exp(-1.0)) / (rho[k - 1] - rho[k])), True
+
+
+def decay_time(x, min_span: int = 50, bound: bool = False):
+    """The 1/e lag of :func:`decay_lags`: for an exponential autocorrelation it is the integrated
+    correlation time; for the MD series it is their short-time decay, the one that sets the cost
+    of sampling less often (MODEL.md, "Sampling interval"). ``None`` if it is not resolved within
+    n / min_span lags, unless ``bound``: then that lower bound. ``None`` for a constant series."""
+    lags, resolved = decay_lags(x, min_span)
+    return lags if resolved or bound else None
 
 
 def naive_error(x):

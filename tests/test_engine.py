@@ -765,20 +765,29 @@ def test_one_particle_state_uses_the_kernels_compiled_for_many():
 
 
 # ---------------------------------------------------------------- the event loop against brute force
-def _engine_pair_sequence(st, n_pairs):
-    """(i, j) and time of the engine's first n_pairs pair collisions, one event per call."""
+def _engine_event_sequence(st, n, kinds=("pair", "wall", "plate")):
+    """(kind, particles, time) of the engine's next n collisions of the given kinds (pair, side
+    wall, plate), one event per call (at most 100 n events: ~4-10 per collision here)."""
     S = np.zeros((1, engine.NS))
     prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
     hist = np.zeros((3, int(st.I[engine.I_NHB]) + 2))
     out = []
-    for _ in range(100 * n_pairs):                       # ~4-10 events per collision here
-        if len(out) == n_pairs:
+    for _ in range(100 * n):
+        if len(out) == n:
             break
-        nc, npp = st.ncoll.copy(), st.C[engine.C_PP]
+        nc, c = st.ncoll.copy(), st.C.copy()
         run.advance_events(st, 1, 1, S, prof, hist)
-        if st.C[engine.C_PP] != npp:
-            i, j = np.flatnonzero(st.ncoll != nc)
-            out.append(((int(i), int(j)), float(st.tp[i])))
+        d = [int(i) for i in np.flatnonzero(st.ncoll != nc)]
+        if st.C[engine.C_PP] != c[engine.C_PP]:
+            ev = ("pair", tuple(d), float(st.tp[d[0]]))
+        elif st.C[engine.C_WALL] != c[engine.C_WALL]:
+            ev = ("wall", tuple(d), float(st.tlast[d[0]]))     # (a wall does not advance i)
+        elif st.C[engine.C_PLATE] != c[engine.C_PLATE]:
+            ev = ("plate", tuple(d), float(st.tp[d[0]]))
+        else:
+            continue
+        if ev[0] in kinds:
+            out.append(ev)
     return out
 
 
@@ -865,29 +874,10 @@ def test_event_loop_matches_brute_force_collision_sequence(scene, seed):
     engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     n_cell = st.C[engine.C_CELL]
     ref = _brute_pair_sequence(st.pos, st.vel, st.now, ph, 100)
-    got = _engine_pair_sequence(st, 100)
+    got = [(p, t) for _, p, t in _engine_event_sequence(st, 100, kinds=("pair",))]
     assert st.C[engine.C_CELL] - n_cell > 100
     for n, ((pe, te), (pb, tb)) in enumerate(zip(got, ref)):
         assert pe == pb and te == pytest.approx(tb, rel=1e-9, abs=1e-12), f"collision {n}: {pe} at {te} vs {pb} at {tb}"
-
-
-def _engine_event_sequence(st, n):
-    """(kind, particles, time) of the engine's next n pair, side-wall and plate collisions."""
-    S = np.zeros((1, engine.NS))
-    prof = np.zeros((int(st.I[engine.I_NZB]), engine.NPR))
-    hist = np.zeros((3, int(st.I[engine.I_NHB]) + 2))
-    out = []
-    while len(out) < n:
-        nc, c = st.ncoll.copy(), st.C.copy()
-        run.advance_events(st, 1, 1, S, prof, hist)
-        d = [int(i) for i in np.flatnonzero(st.ncoll != nc)]
-        if st.C[engine.C_PP] != c[engine.C_PP]:
-            out.append(("pair", tuple(d), float(st.tp[d[0]])))
-        elif st.C[engine.C_WALL] != c[engine.C_WALL]:
-            out.append(("wall", tuple(d), float(st.tlast[d[0]])))     # (a wall does not advance i)
-        elif st.C[engine.C_PLATE] != c[engine.C_PLATE]:
-            out.append(("plate", tuple(d), float(st.tp[d[0]])))
-    return out
 
 
 def _brute_event_sequence(pos, vel, t, ph, ctrl, P, n):

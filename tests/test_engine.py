@@ -1,6 +1,7 @@
 """Engine: collision rules, event prediction against brute force, conservation, invariants."""
 import math
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -406,6 +407,110 @@ def test_automatic_cells_one_column_small_box_about_occupancy_per_column_large_b
     assert columns(N=5000, **big) == 20                  # never below one diameter (L / 2 r_p = 20.3)
     assert columns(N=1000, r_p=0.5, L=20.5, e_p=1.0, e_w=1.0, drive="static", a=0.0, g=0.0,
                    boundary="periodic") == 20             # periodic: one diameter
+
+
+@pytest.mark.unit
+def test_relayout_mid_run_does_not_change_trajectories():
+    """Re-layering a one-column box mid-run (run.relayout) and re-scheduling every event: the
+    next 300 collisions are those without it (which particles, and when to round-off; the codes
+    drift apart at 1e-11 by then, as the particle that finds a pair first changes)."""
+    ph = Physics(N=80, e_p=0.9)
+    seqs, crossings = [], []
+    for wz in (None, ph.L / 4, ph.L / 9):
+        st = run.make_state(ph, RunControl(dt_sample=1e-4, seed=4), Diagnostics(profiles=False))
+        run.advance_samples(st, 10)
+        if wz:
+            run.relayout(st, wz)
+            assert st.P[engine.P_WZ] == wz and st.cell_head.size == st.I[engine.I_NCZ] > 2
+            _assert_layers_and_crossings(st)
+        c0 = st.C[engine.C_CELL]
+        seqs.append(_engine_event_sequence(st, 300))
+        crossings.append(st.C[engine.C_CELL] - c0)
+    with pytest.raises(ValueError, match="a diameter"):
+        run.relayout(st, 1.9 * ph.r_p)
+    assert crossings[2] > 3 * crossings[0] and sum(e[0] == "pair" for e in seqs[0]) > 100
+    for seq in seqs[1:]:
+        for n, (e, b) in enumerate(zip(seq, seqs[0])):
+            assert e[:2] == b[:2] and e[2] == pytest.approx(b[2], rel=1e-9), f"event {n}: {e} vs {b}"
+
+
+def _assert_layers_and_crossings(st):
+    """Each particle of a one-column box is in the layer of its height, and its scheduled crossing
+    is when its parabola first leaves that layer (brute force)."""
+    t, g, wz, zb, ncz = st.now, st.P[engine.P_G], st.P[engine.P_WZ], st.P[engine.P_ZBASE], int(st.I[engine.I_NCZ])
+    for i in range(st.N):
+        dt = t - st.tp[i]
+        z = st.pos[i, 2] + st.vel[i, 2] * dt - 0.5 * g * dt * dt
+        vz = st.vel[i, 2] - g * dt
+        c = int(st.cell_of[i])
+        assert c == min(int((z - zb) // wz), ncz - 1), i
+        lo, hi, want = zb + c * wz, zb + (c + 1) * wz, math.inf
+        if c < ncz - 1 and vz > 0 and vz * vz >= 2 * g * (hi - z):
+            want = (vz - math.sqrt(vz * vz - 2 * g * (hi - z))) / g
+        if c > 0 and want == math.inf:
+            want = (vz + math.sqrt(vz * vz + 2 * g * (z - lo))) / g
+        assert st.cross_t[i] - t == pytest.approx(want, rel=1e-9, abs=1e-15), i
+
+
+def _layer_snapshots(rng, N, h, n=5):
+    """n snapshots of N heights from an exponential atmosphere of scale height h, and v_z."""
+    return [rng.exponential(h, N) for _ in range(n)], [rng.normal(0.0, 0.5, N) for _ in range(n)]
+
+
+@pytest.mark.unit
+def test_layer_cost_counts_the_particles_a_scan_and_a_crossing_test():
+    """layer_cost's scan sizes against a brute-force count of the particles in the 3 layers
+    around each particle (and in the 2 next to it), with the top layer holding all above."""
+    rng = np.random.default_rng(3)
+    z, vz = _layer_snapshots(rng, 60, 0.01, 3)
+    wz, ncz = 0.004, 6
+    s3 = s1 = cross = 0.0
+    for zr, vr in zip(z, vz):
+        c = np.minimum((zr // wz).astype(int), ncz - 1)
+        d = np.abs(c[:, None] - c[None, :])
+        s3 += ((d <= 1).sum(1) - 1).mean() / 3
+        s1 += 0.5 * (d == 1).sum(1).mean() / 3
+        cross += np.abs(vr[c < ncz - 1]).sum() / wz / 3
+    for rates, want in (((1.0, 0.0, 0.0), run.LAYER_FIXED_COST + run.LAYER_EVENT_COST),
+                        ((0.0, 1.0, 0.0), s3), ((0.0, 0.0, 1.0), run.LAYER_EVENT_COST)):
+        assert run.layer_cost(z, vz, wz, ncz, rates) == pytest.approx(want + cross * (run.LAYER_EVENT_COST + s1), rel=1e-12)
+
+
+@pytest.mark.unit
+def test_layer_height_splits_only_a_crowded_column():
+    """A column with few particles per layer keeps the box's width as its layer height; a
+    crowded one is split (denser: not taller layers), never below a diameter, and never for a
+    modelled gain below LAYER_MIN_GAIN."""
+    rng = np.random.default_rng(5)
+    L, d = 0.02265, 2.36e-3
+    rates = lambda N: (100.0 * N, 150.0 * N, 50.0 * N)     # noqa: E731 (per unit time)
+    heights = []
+    for N in (10, 50, 100, 200, 400):
+        z, vz = _layer_snapshots(rng, N, 0.02)
+        wz, gain = run.layer_height(z, vz, L, 14, d, rates(N))
+        assert wz >= d and (wz == L) == (gain == 1.0)
+        assert gain == 1.0 or gain >= run.LAYER_MIN_GAIN
+        heights.append(wz)
+    assert heights[0] == L and heights[-1] < L / 2
+    assert all(b <= a for a, b in zip(heights, heights[1:])), heights
+    z, vz = _layer_snapshots(rng, 400, 0.002)
+    assert run.layer_height(z, vz, L, 14, d, rates(400))[0] >= d
+
+
+@pytest.mark.slow
+def test_simulate_splits_the_crowded_column_of_the_fig3_inset():
+    """The one-column N = 100 box of the Fig. 3 inset is re-layered after the warm-up, Fig. 1a's
+    N = 50 box is not (measured, interleaved: 1.28 and 0.99 times as fast with layers of a
+    quarter of the width); a cell width given by the user is kept."""
+    ctrl = RunControl(t_warmup=10.0, t_sample=2.0, target_rel_err=0.0, seed=2)
+    got = {}
+    for N, cw in ((100, 0.0), (50, 0.0), (100, 0.02265)):
+        ds = run.simulate(Physics(N=N), replace(ctrl, cell_width=cw), Diagnostics(profiles=False))
+        got[N, cw] = (ds.attrs["cell_height_m"], ds.attrs["cell_layer_gain_modelled"], ds.attrs["cells"])
+    assert got[100, 0.0][0] < 0.02265 / 2 and got[100, 0.0][1] >= run.LAYER_MIN_GAIN
+    assert got[100, 0.0][2].startswith("1x1x")
+    assert got[50, 0.0][:2] == (0.02265, 1.0)
+    assert got[100, 0.02265][:2] == (0.02265, 1.0)
 
 
 @pytest.mark.unit
@@ -929,20 +1034,23 @@ def _brute_event_sequence(pos, vel, t, ph, ctrl, P, n):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_event_loop_over_a_sine_plate_matches_brute_force(seed):
+@pytest.mark.parametrize("seed, split", [(1, 1), (2, 1), (3, 1), (1, 4), (3, 6)])
+def test_event_loop_over_a_sine_plate_matches_brute_force(seed, split):
     """Fig. 1a's box (one cell column) over its sine plate: the engine's next 150 pair, wall and
     plate collisions are those of a brute-force loop that searches every plate contact after every
     event. The engine skips the plate search while a particle cannot reach the plate before its
     walls, and keeps its z crossing over a side wall: a contact skipped wrongly, or a stale
     crossing, breaks the sequence (skipping on the fall to r_p instead of r_p + a fails it at seed
     3, event 88; keeping the crossing after pair collisions too, at seed 1). Both codes drift apart
-    after 200-320 events (round-off)."""
+    after 200-320 events (round-off). ``split``: re-layered (run.relayout) into layers of L /
+    split, so that most events are crossings."""
     ph = Physics(N=20, e_p=1.0, e_w=1.0, drive="sine", f=72.648, a=1e-3)
     ctrl = RunControl(dt_sample=1e-3, seed=seed)
     st = run.make_state(ph, ctrl, Diagnostics(profiles=False))
     assert st.I[engine.I_NCX] == 1 and st.I[engine.I_NCZ] > 2     # one column, z faces
     run.advance_samples(st, 300)
+    if split > 1:
+        run.relayout(st, ph.L / split)
     engine.synchronise(st.now, st.pos, st.vel, st.tp, st.N, st.P)
     C0 = st.C.copy()
     ref = _brute_event_sequence(st.pos, st.vel, st.now, ph, ctrl, st.P, 150)

@@ -107,7 +107,8 @@ COLUMN_OCCUPANCY = 2.5   # particles per cell column of a large box (see cell_wi
 
 def cell_width(ph: Physics, ctrl: RunControl) -> float:
     """Cell width: ``ctrl.cell_width`` if set, else for a box one column over the whole bottom up
-    to N = 100 (crossings would cost more than the pair checks they save), and beyond about
+    to N = 100 (crossings would cost more than the pair checks they save; its layers are re-cut
+    after the warm-up, layer_height), and beyond about
     COLUMN_OCCUPANCY particles per column (the gas lies on the plate: one-diameter cells make most
     events crossings, 13 per collision at N = 140 in the Fig. 4 box; measured in that box at
     N = 140-1000, interleaved: 1.08-1.6 times the one-diameter cells' collisions/s at N <= 300,
@@ -121,6 +122,86 @@ def cell_width(ph: Physics, ctrl: RunControl) -> float:
         columns = max(1, round(math.sqrt(ph.N / COLUMN_OCCUPANCY)))
         return ph.L / (columns + 0.5)           # make_state rounds L / width down to `columns`
     return 2.0 * ph.r_p
+
+
+# Layer height of a one-column box (layer_height): what an event and a collision cost, in pair
+# tests, fitted to interleaved timings of 6 runs x 6 heights (MODEL.md, "Cell layers"); a
+# performance model only, the trajectories do not depend on it.
+LAYER_EVENT_COST = 20.0
+LAYER_FIXED_COST = 48.0
+LAYER_MIN_GAIN = 1.05    # re-layered only for a modelled gain above the model's error (up to 5 %)
+LAYER_MAX_SPLIT = 12     # heights tried: wz / k for k = 1 .. this (and at least a diameter)
+
+
+def layer_cost(z, vz, wz, ncz, rates) -> float:
+    """Modelled CPU per unit time, in pair tests, of layers of height ``wz`` (``ncz`` of them) for
+    the snapshots ``z`` (heights above the lowest layer's floor) and ``vz`` (n_snapshots x N):
+    an event costs LAYER_EVENT_COST, a collision LAYER_FIXED_COST more, a scan tests the
+    particles of the 3 layers around the particle, a crossing those of the layer entered.
+    ``rates``: (collisions, full scans = 2 pairs + walls + plate + stale events, other events =
+    stale events + sample ticks) per unit time."""
+    coll, scans, other = rates
+    s3 = s1 = cross = 0.0
+    for zr, vr in zip(z, vz):
+        c = np.clip(np.floor(zr / wz).astype(np.int64), 0, ncz - 1)
+        n = np.bincount(c, minlength=ncz + 1).astype(float)
+        below = np.concatenate(([0.0], n[:-1]))[c]
+        above = n[c + 1]
+        s3 += (below + n[c] + above - 1.0).mean()
+        s1 += 0.5 * (below + above).mean()
+        cross += np.abs(vr[c < ncz - 1]).sum() / wz         # the top layer has no ceiling
+    s3, s1, cross = s3 / len(z), s1 / len(z), cross / len(z)
+    return (LAYER_FIXED_COST * coll + LAYER_EVENT_COST * (coll + other + cross) + scans * s3
+            + cross * s1)
+
+
+def layer_height(z, vz, wz0, ncz0, d, rates):
+    """(height, modelled gain): the layer height of a one-column box, among wz0 / k (k = 1 ..
+    LAYER_MAX_SPLIT, at least a diameter d), of least layer_cost for these snapshots, if it is
+    modelled to cost LAYER_MIN_GAIN times less than wz0; else wz0 (and its gain 1)."""
+    base = layer_cost(z, vz, wz0, ncz0, rates)
+    best, best_cost = wz0, base
+    for k in range(2, LAYER_MAX_SPLIT + 1):
+        wz = wz0 / k
+        if wz < d:
+            break
+        cost = layer_cost(z, vz, wz, min(ncz0 * k, MAX_CELLS), rates)
+        if cost < best_cost:
+            best, best_cost = wz, cost
+    gain = base / best_cost
+    return (best, gain) if gain >= LAYER_MIN_GAIN else (wz0, 1.0)
+
+
+def relayout(st: State, wz: float):
+    """Re-bin a one-column box into layers of height wz (the same total height) at the current
+    time and schedule every particle's events anew: the trajectories are the same, only which
+    pairs are tested changes (round-off aside)."""
+    P, I, k = st.P, st.I, st._k
+    if I[engine.I_NCX] != 1 or I[engine.I_PERIODIC]:
+        raise ValueError("relayout is for a one-column box")
+    if not wz >= 2.0 * P[engine.P_R]:
+        raise ValueError(f"layers must be at least a diameter high, got {wz:g} m")   # else pairs are missed
+    ncz = max(2, min(int(math.ceil(I[engine.I_NCZ] * P[engine.P_WZ] / wz - 1e-9)), MAX_CELLS))
+    t = st.now
+    P[engine.P_WZ], I[engine.I_NCZ] = wz, ncz
+    st.cell_head = np.full(ncz, -1, dtype=st.cell_head.dtype)
+    st.cell_occ = np.zeros(ncz // 64 + 1, dtype=np.uint64)
+    for f in ("cell_of", "cell_next", "cell_prev"):
+        k(f)[:] = -1
+    x, _ = _now_z(st, t)
+    for i in range(st.N):
+        c = engine.cell_of_position(x[i, 0], x[i, 1], x[i, 2], P, I)
+        engine.cell_insert(i, c, k("cell_of"), st.cell_head, k("cell_next"), k("cell_prev"), st.cell_occ)
+    engine.predict_all(t, *st.predict_args())
+
+
+def _now_z(st: State, t: float):
+    """Positions (N x 3) and v_z of all particles at time t, leaving the state alone."""
+    dt = t - st.tp
+    g = st.P[engine.P_G]
+    x = st.pos + st.vel * dt[:, None]
+    x[:, 2] -= 0.5 * g * dt * dt
+    return x, st.vel[:, 2] - g * dt
 
 
 def initial_positions(ph: Physics, rng) -> np.ndarray:
@@ -476,6 +557,8 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     chunk = max(1, int(round(1.0 / dt)))             # rebase clocks every simulated second
     S_warm = np.zeros((n_warm if ctrl.tau_fraction > 0 else 0, engine.NS))
     C_half = None
+    layered = ph.boundary == "box" and st.I[engine.I_NCX] == 1 and ctrl.cell_width <= 0 and ph.N > 1
+    snaps = []                                      # (z above the lowest floor, v_z): layer_height
     while done < n_warm and cpu_warm < budget:
         m = min(n_warm - done, chunk)
         if C_half is None and done >= n_warm // 2:
@@ -484,6 +567,9 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
         rebase(st, ph)
         cpu_warm += c
         done += k
+        if layered and C_half is not None:
+            x, vz = _now_z(st, st.now)
+            snaps.append((x[:, 2] - st.P[engine.P_ZBASE], vz))
     warmup_complete = done >= n_warm
     if not warmup_complete:
         log(f"warm-up stopped by max_cpu_s after {done * dt:.4g} of {ctrl.t_warmup:g} s")
@@ -499,6 +585,18 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
         log(f"sampling every {dt:.4g} s, profiles every {dt / ticks:.4g} s (the shortest correlation "
             f"time of theta, T_xy, T_z in the warm-up {'' if tau_ok else 'at least '}{tau:.3g} s, a particle's time "
             f"between collisions {t_coll:.3g} s)")
+    layer_gain = 1.0
+    if layered and snaps and warmup_complete:
+        dC = st.C - C_half
+        t_half = (done - n_warm // 2) * ctrl.dt_sample
+        pp, rest = dC[engine.C_PP], dC[engine.C_WALL] + dC[engine.C_PLATE]
+        rates = ((pp + rest) / t_half, (2 * pp + rest + dC[engine.C_INVALID]) / t_half,
+                 dC[engine.C_INVALID] / t_half + ticks / dt)
+        wz, layer_gain = layer_height([z for z, _ in snaps], [v for _, v in snaps], st.P[engine.P_WZ],
+                                      int(st.I[engine.I_NCZ]), 2 * ph.r_p, rates)
+        if wz != st.P[engine.P_WZ]:
+            relayout(st, wz)
+            log(f"cell layers of {1e3 * wz:.3g} mm (modelled {layer_gain:.2f} times cheaper than the box's width)")
     warm_C = st.C.copy()
     st.C[:] = 0
     E_start = _energy(st)
@@ -568,6 +666,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     ds = _dataset(ph, ctrl, diag, st, S_all, profs, np.array(batch_ticks), hist, t_s, cpu - cpu_warm, wall,
                   trace, stop_reason, E_start, warm_C, dt)
     c_analysis = time.process_time() - c_analysis
+    ds.attrs.update(cell_height_m=float(st.P[engine.P_WZ]), cell_layer_gain_modelled=float(layer_gain))
     ds.attrs.update(dt_sample_used=float(dt), sample_stride=int(stride), dt_profile_used=float(dt / ticks),
                     tau_warmup_s=float(tau),
                     tau_theta_measured=int(tau_ok), collision_interval_warmup_s=float(t_coll))

@@ -9,6 +9,9 @@ passes them) is simulated by ``scripts/simulate.py`` of both trees, interleaved 
 each job in a fresh process with one BLAS thread, as under Snakemake. Reported per run and tree: the job's CPU seconds (the process and
 its children, start-up included), theta's relative error, and the figure of merit
 err x sqrt(CPU s), which does not depend on the run length; the ratio base / this tree is the gain.
+Repeat r runs the point's seed + r in both trees: a run of fixed length has a single-seed error
+estimate that scatters by about 10 % from seed to seed, so the error is the RMS over the seeds
+(and the CPU seconds their median).
 Settings the base tree does not know (e.g. tau_fraction) are left out of its command line.
 """
 from __future__ import annotations
@@ -83,16 +86,18 @@ def main(argv=None):
     for key in a.runs:
         run = plan.runs[key]
         rows = {name: [] for name in trees}
-        for _ in range(a.repeats):
+        for rep in range(a.repeats):
+            control = {**run.control, "seed": (int(run.control["seed"]) + rep) % 2 ** 32}
             for name, t in trees.items():
-                rows[name].append(run_job(t, _args(run.physics, run.control, run.diagnostics, known[name]),
-                                          caches[name]))
+                rows[name].append(run_job(t, _args(run.physics, control, run.diagnostics, known[name]), caches[name]))
         res[key] = {}
         for name, r in rows.items():
             cpu = statistics.median(x[0] for x in r)
-            rel = statistics.median(abs(x[2] / x[1]) for x in r)
+            rels = [abs(x[2] / x[1]) for x in r]
+            rel = math.sqrt(statistics.fmean(e * e for e in rels))      # RMS over the seeds
             res[key][name] = {"cpu_s": cpu, "theta_rel_err": rel, "merit": rel * math.sqrt(cpu),
-                              "dt_sample_used": r[0][3], "repeats": len(r), "cpu_s_each": [x[0] for x in r]}
+                              "dt_sample_used": r[0][3], "repeats": len(r), "cpu_s_each": [x[0] for x in r],
+                              "theta_rel_err_each": rels}
         res[key]["merit_gain"] = res[key]["base"]["merit"] / res[key]["this"]["merit"]
         res[key]["cpu_ratio"] = res[key]["base"]["cpu_s"] / res[key]["this"]["cpu_s"]
         print(f"{key}: base {res[key]['base']['cpu_s']:.2f} CPU s, rel err {res[key]['base']['theta_rel_err']:.2e}; "
@@ -118,8 +123,9 @@ def markdown(res, base, repeats) -> str:
     lines = ["# Precision per CPU second", "",
              f"`python scripts/bench_precision.py --base <worktree of {commit(base)}>` at {commit(HERE)}: each run "
              f"of config.yaml as a whole simulate job (a fresh process with one BLAS thread, start-up included), base and this tree "
-             f"interleaved, median of {repeats}. Figure of merit: theta's relative error x sqrt(job CPU s), "
-             "independent of the run length; gain = base / this.", "",
+             f"interleaved, {repeats} seeds (the point's seed + 0..{repeats - 1}, the same in both trees): CPU s the "
+             "median, theta's relative error the RMS over the seeds. Figure of merit: theta's relative error x "
+             "sqrt(job CPU s), independent of the run length; gain = base / this.", "",
              "| run | base CPU s | base rel. err | this CPU s | this rel. err | sampling interval [s] | merit gain | CPU ratio |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for key, r in res.items():

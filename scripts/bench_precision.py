@@ -10,8 +10,9 @@ each job in a fresh process with one BLAS thread, as under Snakemake. Reported p
 its children, start-up included), theta's relative error, and the figure of merit
 err x sqrt(CPU s), which does not depend on the run length; the ratio base / this tree is the gain.
 Repeat r runs the point's seed + r in both trees: a run of fixed length has a single-seed error
-estimate that scatters by about 10 % from seed to seed, so the error is the RMS over the seeds
-(and the CPU seconds their median).
+estimate that scatters from seed to seed (3 seeds of config.yaml's fixed-length runs: sd/mean
+3 % in the median, up to 24 %), so the error is the RMS over the seeds (and the CPU seconds
+their median).
 Settings the base tree does not know (e.g. tau_fraction) are left out of its command line.
 """
 from __future__ import annotations
@@ -65,6 +66,16 @@ def run_job(tree: Path, args, cache: str):
                                                                                           ds.attrs["dt_sample"]))
 
 
+def summary(jobs):
+    """One tree's jobs of one run, [(CPU s, theta, theta_err, dt used), ...] over the seeds: the
+    median CPU s, the RMS of theta's relative error, and their figure of merit."""
+    cpu = statistics.median(x[0] for x in jobs)
+    rels = [abs(x[2] / x[1]) for x in jobs]
+    rel = math.sqrt(statistics.fmean(e * e for e in rels))
+    return {"cpu_s": cpu, "theta_rel_err": rel, "merit": rel * math.sqrt(cpu), "dt_sample_used": jobs[0][3],
+            "repeats": len(jobs), "cpu_s_each": [x[0] for x in jobs], "theta_rel_err_each": rels}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", required=True, help="the other tree (a worktree of an older commit)")
@@ -90,14 +101,7 @@ def main(argv=None):
             control = {**run.control, "seed": (int(run.control["seed"]) + rep) % 2 ** 32}
             for name, t in trees.items():
                 rows[name].append(run_job(t, _args(run.physics, control, run.diagnostics, known[name]), caches[name]))
-        res[key] = {}
-        for name, r in rows.items():
-            cpu = statistics.median(x[0] for x in r)
-            rels = [abs(x[2] / x[1]) for x in r]
-            rel = math.sqrt(statistics.fmean(e * e for e in rels))      # RMS over the seeds
-            res[key][name] = {"cpu_s": cpu, "theta_rel_err": rel, "merit": rel * math.sqrt(cpu),
-                              "dt_sample_used": r[0][3], "repeats": len(r), "cpu_s_each": [x[0] for x in r],
-                              "theta_rel_err_each": rels}
+        res[key] = {name: summary(r) for name, r in rows.items()}
         res[key]["merit_gain"] = res[key]["base"]["merit"] / res[key]["this"]["merit"]
         res[key]["cpu_ratio"] = res[key]["base"]["cpu_s"] / res[key]["this"]["cpu_s"]
         print(f"{key}: base {res[key]['base']['cpu_s']:.2f} CPU s, rel err {res[key]['base']['theta_rel_err']:.2e}; "

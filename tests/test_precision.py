@@ -200,3 +200,15 @@ def test_cones_follow_snakemake_s_record_of_each_job_s_inputs(tmp_path):
     assert jobs["fig2:figs/f2.pdf"]["rule"] == "fig2"
     with pytest.raises(FileNotFoundError, match="drop-metadata"):
         precision.read_metadata(tmp_path / "nowhere")
+
+
+@pytest.mark.unit
+def test_bench_precision_summary_rms_error_median_cpu():
+    """bench_precision's per-tree summary over seeds: the RMS of the relative errors (not their
+    median, which a single lucky seed would set), the median CPU seconds, and their merit."""
+    import bench_precision
+    jobs = [(4.0, 0.8, 0.8 * 3e-3, 0.01), (9.0, 0.8, -0.8 * 4e-3, 0.01), (5.0, 0.8, 0.8 * 12e-3, 0.01)]
+    s = bench_precision.summary(jobs)
+    assert s["cpu_s"] == 5.0 and s["repeats"] == 3 and s["cpu_s_each"] == [4.0, 9.0, 5.0]
+    assert s["theta_rel_err"] == pytest.approx(math.sqrt((9 + 16 + 144) / 3) * 1e-3, rel=1e-12)
+    assert s["merit"] == pytest.approx(s["theta_rel_err"] * math.sqrt(5.0), rel=1e-12)

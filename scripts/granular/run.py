@@ -188,14 +188,14 @@ def relayout(st: State, wz: float):
     st.cell_occ = np.zeros(ncz // 64 + 1, dtype=np.uint64)
     for f in ("cell_of", "cell_next", "cell_prev"):
         k(f)[:] = -1
-    x, _ = _now_z(st, t)
+    x, _ = _positions_at(st, t)
     for i in range(st.N):
         c = engine.cell_of_position(x[i, 0], x[i, 1], x[i, 2], P, I)
         engine.cell_insert(i, c, k("cell_of"), st.cell_head, k("cell_next"), k("cell_prev"), st.cell_occ)
     engine.predict_all(t, *st.predict_args())
 
 
-def _now_z(st: State, t: float):
+def _positions_at(st: State, t: float):
     """Positions (N x 3) and v_z of all particles at time t, leaving the state alone."""
     dt = t - st.tp
     g = st.P[engine.P_G]
@@ -562,13 +562,13 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     while done < n_warm and cpu_warm < budget:
         m = min(n_warm - done, chunk)
         if C_half is None and done >= n_warm // 2:
-            C_half = st.C.copy()
+            C_half, done_half = st.C.copy(), done
         k, c = advance_budgeted(st, m, budget - cpu_warm, S=S_warm[done:done + m] if S_warm.size else None)
         rebase(st, ph)
         cpu_warm += c
         done += k
         if layered and C_half is not None:
-            x, vz = _now_z(st, st.now)
+            x, vz = _positions_at(st, st.now)
             snaps.append((x[:, 2] - st.P[engine.P_ZBASE], vz))
     warmup_complete = done >= n_warm
     if not warmup_complete:
@@ -588,7 +588,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     layer_gain = 1.0
     if layered and snaps and warmup_complete:
         dC = st.C - C_half
-        t_half = (done - n_warm // 2) * ctrl.dt_sample
+        t_half = (done - done_half) * ctrl.dt_sample
         pp, rest = dC[engine.C_PP], dC[engine.C_WALL] + dC[engine.C_PLATE]
         rates = ((pp + rest) / t_half, (2 * pp + rest + dC[engine.C_INVALID]) / t_half,
                  dC[engine.C_INVALID] / t_half + ticks / dt)

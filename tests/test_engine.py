@@ -513,6 +513,27 @@ def test_simulate_splits_the_crowded_column_of_the_fig3_inset():
     assert got[100, 0.02265][:2] == (0.02265, 1.0)
 
 
+@pytest.mark.slow
+def test_bench_layers_measures_and_models_the_recut_column(tmp_path):
+    """bench_layers on the Fig. 3 inset's N = 100 box (a smoke run, not a measurement): each
+    height gets a rate and a modelled speed-up (1 for the box's width, the reference), the re-cut
+    layers more crossings; the first split must be the reference."""
+    import json
+    import bench_layers
+    from granular import run
+    key = "sine/N100_rp1.18e-3_ep0.9_ew1_f72.648_a1e-3_L2.265e-2_g9.81"
+    out = tmp_path / "layers.json"
+    assert bench_layers.main(["--runs", key, "--splits", "1", "4", "--turns", "2", "--chunk-s", "0.5",
+                              "--out", str(out)]) == 0
+    r = json.loads(out.read_text())[key]
+    assert r["1"]["modelled"] == 1.0 and r["1"]["speedup"] == 1.0
+    assert r["4"]["height_m"] == pytest.approx(r["1"]["height_m"] / 4)
+    assert r["4"]["crossings_per_collision"] > 2 * r["1"]["crossings_per_collision"]
+    assert r["4"]["modelled"] > run.LAYER_MIN_GAIN
+    with pytest.raises(SystemExit):
+        bench_layers.main(["--runs", key, "--splits", "2", "4"])
+
+
 @pytest.mark.unit
 def test_cell_layout_does_not_change_trajectories():
     """Cells are bookkeeping only: over a short time, trajectories agree to round-off."""

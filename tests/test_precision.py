@@ -202,7 +202,6 @@ def test_cones_follow_snakemake_s_record_of_each_job_s_inputs(tmp_path):
         precision.read_metadata(tmp_path / "nowhere")
 
 
-@pytest.mark.unit
 def test_bench_precision_summary_rms_error_median_cpu():
     """bench_precision's per-tree summary over seeds: the RMS of the relative errors (not their
     median, which a single lucky seed would set), the median CPU seconds, and their merit."""

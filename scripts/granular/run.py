@@ -155,6 +155,13 @@ def layer_cost(z, vz, wz, ncz, rates) -> float:
             + cross * s1)
 
 
+def layer_rates(dC, t: float, tick_rate: float):
+    """layer_cost's rates from the counters ``dC`` gathered over t simulated seconds and the
+    sampler's ticks per second."""
+    pp, rest = dC[engine.C_PP], dC[engine.C_WALL] + dC[engine.C_PLATE]
+    return (pp + rest) / t, (2 * pp + rest + dC[engine.C_INVALID]) / t, dC[engine.C_INVALID] / t + tick_rate
+
+
 def layer_height(z, vz, wz0, ncz0, d, rates):
     """(height, modelled gain): the layer height of a one-column box, among wz0 / k (k = 1 ..
     LAYER_MAX_SPLIT, at least a diameter d), of least layer_cost for these snapshots, if it is
@@ -587,11 +594,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
             f"between collisions {t_coll:.3g} s)")
     layer_gain = 1.0
     if layered and snaps and warmup_complete:
-        dC = st.C - C_half
-        t_half = (done - done_half) * ctrl.dt_sample
-        pp, rest = dC[engine.C_PP], dC[engine.C_WALL] + dC[engine.C_PLATE]
-        rates = ((pp + rest) / t_half, (2 * pp + rest + dC[engine.C_INVALID]) / t_half,
-                 dC[engine.C_INVALID] / t_half + ticks / dt)
+        rates = layer_rates(st.C - C_half, (done - done_half) * ctrl.dt_sample, ticks / dt)
         wz, layer_gain = layer_height([z for z, _ in snaps], [v for _, v in snaps], st.P[engine.P_WZ],
                                       int(st.I[engine.I_NCZ]), 2 * ph.r_p, rates)
         if wz != st.P[engine.P_WZ]:

@@ -195,7 +195,8 @@ class RunControl:
     v_stick: float = par(1.0e-6, "m s-1", "sticking guard: minimum separation speed after a plate collision "
                          "(0 = off)")
     T0: float = par(0.0, "m2 s-2", "initial temperature (0 = automatic)")
-    cell_width: float = par(0.0, "m", "cell-list cell width (0 = automatic; >= 2 r_p is enforced)")
+    cell_width: float = par(0.0, "m", "cell-list cell width (0 = automatic, and a one-column box's layers are re-cut "
+                            "after the warm-up; >= 2 r_p is enforced)")
     seed: int = par(0, "1", "random seed")
     progress_s: float = par(30.0, "s", "wall-clock seconds between progress lines (0 = silent)")
 

@@ -223,7 +223,7 @@ $defs:
       t_c: {type: number, minimum: 0, description: "TC collapse guard: a collision within t_c of a particle's previous collision is elastic (0 = off) [s] (default 1e-07)"}
       v_stick: {type: number, minimum: 0, description: "sticking guard: minimum separation speed after a plate collision (0 = off) [m s-1] (default 1e-06)"}
       T0: {type: number, minimum: 0, description: "initial temperature (0 = automatic) [m2 s-2] (default 0.0)"}
-      cell_width: {type: number, minimum: 0, description: "cell-list cell width (0 = automatic; >= 2 r_p is enforced) [m] (default 0.0)"}
+      cell_width: {type: number, minimum: 0, description: "cell-list cell width (0 = automatic, and a one-column box's layers are re-cut after the warm-up; >= 2 r_p is enforced) [m] (default 0.0)"}
       progress_s: {type: number, minimum: 0, description: "wall-clock seconds between progress lines (0 = silent) [s] (default 30.0)"}
   diagnostics:
     type: object

@@ -35,8 +35,8 @@ def _collisions(st):
 
 
 def warmed_up(ph, ctrl, diag):
-    """The state after the warm-up as simulate runs it, with 10 snapshots (z above the lowest
-    floor, v_z) and layer_cost's rates from its second half."""
+    """The state after the warm-up as simulate runs it, with 10 snapshots (run.layer_snapshot)
+    and layer_cost's rates from its second half."""
     st = run.make_state(ph, ctrl, diag)
     dt = ctrl.dt_sample
     n_half = int(round(0.5 * ctrl.t_warmup / dt))
@@ -46,8 +46,7 @@ def warmed_up(ph, ctrl, diag):
     for _ in range(10):
         run.advance_samples(st, m)
         run.rebase(st, ph)
-        x, vz = run._positions_at(st, st.now)
-        snaps.append((x[:, 2] - st.P[engine.P_ZBASE], vz))
+        snaps.append(run.layer_snapshot(st))
     return st, snaps, run.layer_rates(st.C - C0, 10 * m * dt, 1.0 / dt)
 
 
@@ -60,9 +59,8 @@ def measure(ph, ctrl, diag, splits, chunk_s, turns):
             run.relayout(st, wz0 / k)
         states[k] = st
     dt = ctrl.dt_sample
-    z, v = [a for a, _ in snaps], [b for _, b in snaps]
-    cost0 = run.layer_cost(z, v, wz0, ncz0, rates)
-    modelled = {k: cost0 / run.layer_cost(z, v, wz0 / k, ncz0 * k, rates) for k in splits}
+    cost0 = run.layer_cost(snaps, wz0, ncz0, rates)
+    modelled = {k: cost0 / run.layer_cost(snaps, wz0 / k, run.layer_count(ncz0, wz0, wz0 / k), rates) for k in splits}
     n = max(1, int(round(chunk_s / dt)))
     per = {k: [] for k in splits}
     tot = {k: np.zeros(3) for k in splits}

@@ -453,8 +453,8 @@ def _assert_layers_and_crossings(st):
 
 
 def _layer_snapshots(rng, N, h, n=5):
-    """n snapshots of N heights from an exponential atmosphere of scale height h, and v_z."""
-    return [rng.exponential(h, N) for _ in range(n)], [rng.normal(0.0, 0.5, N) for _ in range(n)]
+    """n snapshots (heights, v_z) of N particles in an exponential atmosphere of scale height h."""
+    return [(rng.exponential(h, N), rng.normal(0.0, 0.5, N)) for _ in range(n)]
 
 
 @pytest.mark.unit
@@ -462,10 +462,10 @@ def test_layer_cost_counts_the_particles_a_scan_and_a_crossing_test():
     """layer_cost's scan sizes against a brute-force count of the particles in the 3 layers
     around each particle (and in the 2 next to it), with the top layer holding all above."""
     rng = np.random.default_rng(3)
-    z, vz = _layer_snapshots(rng, 60, 0.01, 3)
+    snaps = _layer_snapshots(rng, 60, 0.01, 3)
     wz, ncz = 0.004, 6
     s3 = s1 = cross = 0.0
-    for zr, vr in zip(z, vz):
+    for zr, vr in snaps:
         c = np.minimum((zr // wz).astype(int), ncz - 1)
         d = np.abs(c[:, None] - c[None, :])
         s3 += ((d <= 1).sum(1) - 1).mean() / 3
@@ -473,7 +473,7 @@ def test_layer_cost_counts_the_particles_a_scan_and_a_crossing_test():
         cross += np.abs(vr[c < ncz - 1]).sum() / wz / 3
     for rates, want in (((1.0, 0.0, 0.0), run.LAYER_FIXED_COST + run.LAYER_EVENT_COST),
                         ((0.0, 1.0, 0.0), s3), ((0.0, 0.0, 1.0), run.LAYER_EVENT_COST)):
-        assert run.layer_cost(z, vz, wz, ncz, rates) == pytest.approx(want + cross * (run.LAYER_EVENT_COST + s1), rel=1e-12)
+        assert run.layer_cost(snaps, wz, ncz, rates) == pytest.approx(want + cross * (run.LAYER_EVENT_COST + s1), rel=1e-12)
 
 
 @pytest.mark.unit
@@ -486,15 +486,13 @@ def test_layer_height_splits_only_a_crowded_column():
     rates = lambda N: (100.0 * N, 150.0 * N, 50.0 * N)     # noqa: E731 (per unit time)
     heights = []
     for N in (10, 50, 100, 200, 400):
-        z, vz = _layer_snapshots(rng, N, 0.02)
-        wz, gain = run.layer_height(z, vz, L, 14, d, rates(N))
+        wz, gain = run.layer_height(_layer_snapshots(rng, N, 0.02), L, 14, d, rates(N))
         assert wz >= d and (wz == L) == (gain == 1.0)
         assert gain == 1.0 or gain >= run.LAYER_MIN_GAIN
         heights.append(wz)
     assert heights[0] == L and heights[-1] < L / 2
     assert all(b <= a for a, b in zip(heights, heights[1:])), heights
-    z, vz = _layer_snapshots(rng, 400, 0.002)
-    assert run.layer_height(z, vz, L, 14, d, rates(400))[0] >= d
+    assert run.layer_height(_layer_snapshots(rng, 400, 0.002), L, 14, d, rates(400))[0] >= d
 
 
 @pytest.mark.slow

@@ -133,16 +133,26 @@ LAYER_MIN_GAIN = 1.05    # re-layered only for a modelled gain above the model's
 LAYER_MAX_SPLIT = 12     # heights tried: wz / k for k = 1 .. this (and at least a diameter)
 
 
-def layer_cost(z, vz, wz, ncz, rates) -> float:
+def layer_snapshot(st: State):
+    """(heights above the lowest layer's floor, v_z) of all particles now: what layer_cost reads."""
+    x, vz = _positions_at(st, st.now)
+    return x[:, 2] - st.P[engine.P_ZBASE], vz
+
+
+def layer_count(ncz0: int, wz0: float, wz: float) -> int:
+    """Layers of height wz over the height of ncz0 layers of wz0."""
+    return max(2, min(int(math.ceil(ncz0 * wz0 / wz - 1e-9)), MAX_CELLS))
+
+
+def layer_cost(snaps, wz, ncz, rates) -> float:
     """Modelled CPU per unit time, in pair tests, of layers of height ``wz`` (``ncz`` of them) for
-    the snapshots ``z`` (heights above the lowest layer's floor) and ``vz`` (n_snapshots x N):
-    an event costs LAYER_EVENT_COST, a collision LAYER_FIXED_COST more, a scan tests the
-    particles of the 3 layers around the particle, a crossing those of the layer entered.
-    ``rates``: (collisions, full scans = 2 pairs + walls + plate + stale events, other events =
-    stale events + sample ticks) per unit time."""
+    the snapshots ``snaps`` (layer_snapshot's): an event costs LAYER_EVENT_COST, a collision
+    LAYER_FIXED_COST more, a scan tests the particles of the 3 layers around the particle, a
+    crossing those of the layer entered. ``rates``: (collisions, full scans = 2 pairs + walls +
+    plate + stale events, other events = stale events + sample ticks) per unit time."""
     coll, scans, other = rates
     s3 = s1 = cross = 0.0
-    for zr, vr in zip(z, vz):
+    for zr, vr in snaps:
         c = np.clip(np.floor(zr / wz).astype(np.int64), 0, ncz - 1)
         n = np.bincount(c, minlength=ncz + 1).astype(float)
         below = np.concatenate(([0.0], n[:-1]))[c]
@@ -150,7 +160,7 @@ def layer_cost(z, vz, wz, ncz, rates) -> float:
         s3 += (below + n[c] + above - 1.0).mean()
         s1 += 0.5 * (below + above).mean()
         cross += np.abs(vr[c < ncz - 1]).sum() / wz         # the top layer has no ceiling
-    s3, s1, cross = s3 / len(z), s1 / len(z), cross / len(z)
+    s3, s1, cross = s3 / len(snaps), s1 / len(snaps), cross / len(snaps)
     return (LAYER_FIXED_COST * coll + LAYER_EVENT_COST * (coll + other + cross) + scans * s3
             + cross * s1)
 
@@ -162,17 +172,17 @@ def layer_rates(dC, t: float, tick_rate: float):
     return (pp + rest) / t, (2 * pp + rest + dC[engine.C_INVALID]) / t, dC[engine.C_INVALID] / t + tick_rate
 
 
-def layer_height(z, vz, wz0, ncz0, d, rates):
+def layer_height(snaps, wz0, ncz0, d, rates):
     """(height, modelled gain): the layer height of a one-column box, among wz0 / k (k = 1 ..
     LAYER_MAX_SPLIT, at least a diameter d), of least layer_cost for these snapshots, if it is
     modelled to cost LAYER_MIN_GAIN times less than wz0; else wz0 (and its gain 1)."""
-    base = layer_cost(z, vz, wz0, ncz0, rates)
+    base = layer_cost(snaps, wz0, ncz0, rates)
     best, best_cost = wz0, base
     for k in range(2, LAYER_MAX_SPLIT + 1):
         wz = wz0 / k
         if wz < d:
             break
-        cost = layer_cost(z, vz, wz, min(ncz0 * k, MAX_CELLS), rates)
+        cost = layer_cost(snaps, wz, layer_count(ncz0, wz0, wz), rates)
         if cost < best_cost:
             best, best_cost = wz, cost
     gain = base / best_cost
@@ -188,7 +198,7 @@ def relayout(st: State, wz: float):
         raise ValueError("relayout is for a one-column box")
     if not wz >= 2.0 * P[engine.P_R]:
         raise ValueError(f"layers must be at least a diameter high, got {wz:g} m")   # else pairs are missed
-    ncz = max(2, min(int(math.ceil(I[engine.I_NCZ] * P[engine.P_WZ] / wz - 1e-9)), MAX_CELLS))
+    ncz = layer_count(I[engine.I_NCZ], P[engine.P_WZ], wz)
     t = st.now
     P[engine.P_WZ], I[engine.I_NCZ] = wz, ncz
     st.cell_head = np.full(ncz, -1, dtype=st.cell_head.dtype)
@@ -565,7 +575,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     S_warm = np.zeros((n_warm if ctrl.tau_fraction > 0 else 0, engine.NS))
     C_half = None
     layered = ph.boundary == "box" and st.I[engine.I_NCX] == 1 and ctrl.cell_width <= 0 and ph.N > 1
-    snaps = []                                      # (z above the lowest floor, v_z): layer_height
+    snaps = []                                      # layer_snapshot's, for layer_height
     while done < n_warm and cpu_warm < budget:
         m = min(n_warm - done, chunk)
         if C_half is None and done >= n_warm // 2:
@@ -575,8 +585,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
         cpu_warm += c
         done += k
         if layered and C_half is not None:
-            x, vz = _positions_at(st, st.now)
-            snaps.append((x[:, 2] - st.P[engine.P_ZBASE], vz))
+            snaps.append(layer_snapshot(st))
     warmup_complete = done >= n_warm
     if not warmup_complete:
         log(f"warm-up stopped by max_cpu_s after {done * dt:.4g} of {ctrl.t_warmup:g} s")
@@ -595,8 +604,7 @@ def simulate(ph: Physics, ctrl: RunControl, diag: Diagnostics, log=None, frame=F
     layer_gain = 1.0
     if layered and snaps and warmup_complete:
         rates = layer_rates(st.C - C_half, (done - done_half) * ctrl.dt_sample, ticks / dt)
-        wz, layer_gain = layer_height([z for z, _ in snaps], [v for _, v in snaps], st.P[engine.P_WZ],
-                                      int(st.I[engine.I_NCZ]), 2 * ph.r_p, rates)
+        wz, layer_gain = layer_height(snaps, st.P[engine.P_WZ], int(st.I[engine.I_NCZ]), 2 * ph.r_p, rates)
         if wz != st.P[engine.P_WZ]:
             relayout(st, wz)
             log(f"cell layers of {1e3 * wz:.3g} mm (modelled {layer_gain:.2f} times cheaper than the box's width)")
